@@ -1,0 +1,726 @@
+"""FireFightSim: the batched simulator core (no ROS, no agents).
+
+State is struct-of-arrays over a batch of environments (one environment is a batch of 1); the step
+is one numba kernel looping over environments, so a batch and single runs of the same seeds are
+bit-identical. Per step (dt = 10 s), for every environment that is not done:
+
+  1. each UAV's command is validated (refused with a reason, or it replaces the running
+     macro-action; "continue" and re-issuing the running macro-action both continue it);
+  2. each UAV executes one step of its macro-action: fly (planned or direct), scoop, drop, return;
+  3. fire spread on every active hotspot (drops were applied first, paper §2.4);
+  4. the clock advances; scheduled hotspots appear, scheduled failures strike, wind is redrawn;
+  5. events (E_t) are detected, metrics accumulate, the episode ends when no hotspot is active or
+     at the step limit.
+
+Every exogenous draw comes from the seed alone (layout at reset, `sim_node.rng` per step), so two
+policies on one seed face the identical instance.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numba import njit
+
+from sim_node import geometry, rng
+from sim_node.layout import ZONE_VERTICES, Layout, sample_layout
+from sim_node.scenario import Scenario
+
+# --- macro-actions (SPEC §2; commands are (kind, target) per UAV) --------------------------------
+CONTINUE = -1
+GOTO_WATER = 0   # target: water source index
+SCOOP = 1
+GOTO_HOTSPOT = 2  # target: hotspot index
+DROP = 3
+RETURN = 4
+MACRO_NAMES = ("goto_water", "scoop", "goto_hotspot", "drop", "return")
+
+# --- refusal reasons ---------------------------------------------------------------------------
+ACCEPTED = 0
+REFUSAL_NAMES = (
+    "accepted", "unknown_command", "uav_failed", "uav_repairing", "bad_target", "source_unusable",
+    "not_at_source", "tank_full", "no_water", "not_at_hotspot", "hotspot_inactive", "hotspot_taken",
+    "fuel_reserve", "no_path",
+)
+(R_UNKNOWN, R_FAILED, R_REPAIRING, R_BAD_TARGET, R_SOURCE_UNUSABLE, R_NOT_AT_SOURCE, R_TANK_FULL,
+ R_NO_WATER, R_NOT_AT_HOTSPOT, R_HOTSPOT_INACTIVE, R_HOTSPOT_TAKEN, R_FUEL, R_NO_PATH) = range(1, 14)
+N_REASONS = len(REFUSAL_NAMES)
+
+# --- UAV status codes (ordered mission phases, as the CCA observes them) -----------------------
+STATUS_NAMES = ("standby", "to_water", "scooping", "to_hotspot", "at_hotspot", "returning",
+                "holding", "failed_returning", "repairing")
+(ST_STANDBY, ST_TO_WATER, ST_SCOOPING, ST_TO_HOTSPOT, ST_AT_HOTSPOT, ST_RETURNING, ST_HOLDING,
+ ST_FAILED, ST_REPAIRING) = range(9)
+
+# --- event causes (SPEC §1) --------------------------------------------------------------------
+EVENT_NAMES = ("new_hotspot", "uav_failure", "low_fuel", "spread_rate")
+EV_NEW, EV_FAIL, EV_FUEL, EV_RATE = range(4)
+
+# --- field indices of the packed arrays --------------------------------------------------------
+# UAV floats (B, N, .)
+UX, UY, FUEL, WATER, UAV_FUEL_USED = range(5)
+# UAV ints (B, N, .)
+(HOME, TASK, TARGET, DONE, FAILED, REPAIR_LEFT, AT_BASE, AT_SOURCE, AT_HOT, IN_NOFLY, FUEL_ARMED,
+ WP_N, WP_I, STATUS, UAV_DROPS) = range(15)
+# hotspot floats (B, H, .)
+HX, HY, INTENSITY, BURNED, I_APPEAR = range(5)
+# hotspot ints (B, H, .)
+PRIORITY, APPEAR_STEP, FIRST_DROP, PRESENT = range(4)
+# env floats (B, .)
+(WIND, WIND_DIR, FUEL_TOTAL, WATER_DROPPED, SUM_I, DENOM_I, INIT_I, LANDING_FUEL_MIN,
+ AGG_I) = range(9)
+# env ints (B, .)
+(SEED, T, ENV_DONE, TIMED_OUT, PLANNED, DROPS, EFFECTIVE, SEP_VIOL, NOFLY_VIOL, IDLE_STEPS, OP_STEPS,
+ ARRIVALS, FAILURES, EVENT_STEPS, EVENT_NOW, RATE_ARMED, LANDINGS, N_POLY, N_NODES,
+ N_ACTIVE, N_BASES, N_SOURCES) = range(22)
+N_CAUSES = 4
+EV_STEP = 22    # EV_STEP + cause: 1 when that cause fired in the last step
+EV_TOTAL = 26   # EV_TOTAL + cause: how often it fired in the episode
+EI_LEN = 30
+# per-step outputs, UAV ints (B, N, .): what happened to each UAV in the last step
+SO_REFUSED, SO_DROP_HOT, SO_SCOOPED, SO_LOW_FUEL, SO_NOFLY, SO_SEP, SO_LANDED, SO_FAILED = range(8)
+# per-step outputs, UAV floats (B, N, .)
+SOF_FUEL, SOF_DIST = range(2)
+
+# --- scalar parameters, packed once from the scenario -------------------------------------------
+(P_DT, P_STEP_KM, P_FUEL_PER_KM, P_FUEL_CAP, P_WATER_CAP, P_RESERVE, P_SCOOP, P_Q_THRESH, P_I_SAFE,
+ P_ETA, P_SPREAD_P, P_GROWTH, P_BURN, P_SPREAD_ON, P_SEP, P_FAIL_P, P_REPAIR_STEPS, P_LOW_FUEL,
+ P_NEW_HOT_I, P_RATE, P_RATE_WINDOW, P_WIND_MEAN, P_WIND_FLUCT, P_WIND_CHANGE, P_WIND_DIR,
+ P_WIND_JIT, P_CELL_KM, P_MAX_PER_HOT, P_STEP_LIMIT, P_P_BASE, P_P_WIND, P_P_SLOPE, P_P_MAX,
+ P_SLOPE) = range(34)
+N_PARAMS = 34
+FUEL_TOL = 1e-6  # kg; rounding slack in the sortie fuel rule
+ARRIVE_TOL_KM = 1e-9
+
+
+def pack_params(sc: Scenario) -> np.ndarray:
+    p = np.zeros(N_PARAMS)
+    u, f, w = sc.uav, sc.fire, sc.wind
+    dt = sc.time.dt_s
+    p[P_DT] = dt
+    p[P_STEP_KM] = u.cruise_speed_kmh * dt / 3600.0
+    p[P_FUEL_PER_KM] = u.fuel_per_km_kg
+    p[P_FUEL_CAP] = u.fuel_capacity_kg
+    p[P_WATER_CAP] = u.water_capacity_kg
+    p[P_RESERVE] = u.fuel_reserve_kg
+    p[P_SCOOP] = u.scoop_rate_kg_s
+    p[P_Q_THRESH] = sc.water.quality_threshold
+    p[P_I_SAFE] = sc.hotspots.safe_intensity
+    p[P_ETA] = f.drop_effectiveness
+    p[P_GROWTH] = f.growth
+    p[P_BURN] = f.burn_km2
+    p[P_SPREAD_ON] = 1.0 if f.spread else 0.0
+    p[P_P_BASE], p[P_P_WIND], p[P_P_SLOPE], p[P_P_MAX] = f.p_base, f.p_wind_per_mps, f.p_slope, f.p_max
+    p[P_SLOPE] = f.slope_deg
+    p[P_SEP] = sc.safety.separation_km
+    # per-step hazard equivalent to the per-10-min failure probability
+    p[P_FAIL_P] = 1.0 - (1.0 - u.failure_prob_per_10min) ** (dt / 600.0)
+    p[P_REPAIR_STEPS] = round(u.repair_min * 60 / dt)
+    p[P_LOW_FUEL] = sc.events.low_fuel_ratio
+    p[P_NEW_HOT_I] = sc.events.new_hotspot_intensity
+    p[P_RATE] = sc.events.spread_growth_ratio
+    p[P_RATE_WINDOW] = max(1, round(sc.events.spread_growth_window_min * 60 / dt))
+    p[P_WIND_MEAN], p[P_WIND_FLUCT] = w.mean_mps, w.fluctuation_mps
+    p[P_WIND_CHANGE] = max(1, round(w.change_min * 60 / dt))
+    p[P_WIND_DIR], p[P_WIND_JIT] = w.direction_deg, w.direction_jitter_deg
+    p[P_CELL_KM] = sc.map.cell_m / 1000.0
+    p[P_MAX_PER_HOT] = sc.hotspots.max_uavs_per_hotspot
+    p[P_STEP_LIMIT] = sc.step_limit
+    return p
+
+
+@njit(cache=True)
+def spread_probability(wind_mps, slope_deg, p_base, p_wind, p_slope, p_max):
+    """Paper §2.4: p = clip(p_base + p_wind*v + p_slope*clip(slope/90, 0, 1), 0, p_max)."""
+    s = min(1.0, max(0.0, slope_deg / 90.0))
+    return min(p_max, max(0.0, p_base + p_wind * wind_mps + p_slope * s))
+
+
+@njit(cache=True)
+def _wind(seed, t, prm):
+    k = t // int(prm[P_WIND_CHANGE])
+    u = rng.uniform(seed, rng.STREAM_WIND, k, 0)
+    v = rng.uniform(seed, rng.STREAM_WIND_DIR, k, 0)
+    speed = max(0.0, prm[P_WIND_MEAN] + prm[P_WIND_FLUCT] * (2.0 * u - 1.0))
+    direction = (prm[P_WIND_DIR] + prm[P_WIND_JIT] * (2.0 * v - 1.0)) % 360.0
+    return speed, direction
+
+
+@njit(cache=True)
+def site_of(b, i, ui, n_bases, n_src):
+    """The fixed site UAV i is at (index into the site tables), or -1 when between sites."""
+    if ui[b, i, AT_BASE] != 0:
+        return ui[b, i, HOME]
+    if ui[b, i, AT_SOURCE] >= 0:
+        return n_bases + ui[b, i, AT_SOURCE]
+    if ui[b, i, AT_HOT] >= 0:
+        return n_bases + n_src + ui[b, i, AT_HOT]
+    return -1
+
+
+@njit(cache=True)
+def plan(b, i, target_site, uf, ui, ei, geo, out_wp):
+    """UAV i's flight to a site in this environment's mode: waypoints into out_wp, (length, count).
+
+    Sites are bases, then sources, then hotspots. From a site the tables built at reset answer;
+    from mid-air (an interrupted flight, a failure) the visibility graph is queried."""
+    (infl, poly_n, nodes, node_ok, gdist, gnxt, sites, site_see, site_node, site_first,
+     site_dist, site_clear) = geo
+    tx = sites[b, target_site, 0]
+    ty = sites[b, target_site, 1]
+    x = uf[b, i, UX]
+    y = uf[b, i, UY]
+    if ei[b, PLANNED] == 0:
+        out_wp[0, 0] = tx
+        out_wp[0, 1] = ty
+        return math.hypot(tx - x, ty - y), 1
+    a = site_of(b, i, ui, ei[b, N_BASES], ei[b, N_SOURCES])
+    if a >= 0:
+        return geometry.site_path(a, target_site, sites[b], nodes[b], ei[b, N_NODES], gnxt[b],
+                                  site_see[b], site_node[b], site_first[b], site_dist[b],
+                                  site_clear[b], out_wp)
+    return geometry.shortest_path(x, y, tx, ty, infl[b], poly_n[b], ei[b, N_POLY], nodes[b],
+                                  node_ok[b], ei[b, N_NODES], gdist[b], gnxt[b], out_wp)
+
+
+@njit(cache=True)
+def _claims(b, k, skip, ui, n_uav):
+    """UAVs other than `skip` whose macro-action holds hotspot k."""
+    c = 0
+    for j in range(n_uav):
+        if j != skip and ui[b, j, TASK] == GOTO_HOTSPOT and ui[b, j, TARGET] == k:
+            c += 1
+    return c
+
+
+@njit(cache=True)
+def _command(b, i, kind, target, prm, uf, ui, hf, hi, sf, ei, geo, wp, tmp, n_uav, n_src, n_hot):
+    """Validate and apply one command. Returns ACCEPTED or a refusal reason."""
+    if kind == CONTINUE:
+        return ACCEPTED
+    if kind < 0 or kind > RETURN:
+        return R_UNKNOWN
+    if ui[b, i, FAILED] != 0:
+        return R_REPAIRING if ui[b, i, AT_BASE] != 0 else R_FAILED
+    running = ui[b, i, DONE] == 0
+    if running and kind == ui[b, i, TASK] and (kind == SCOOP or kind == DROP or kind == RETURN
+                                                or target == ui[b, i, TARGET]):
+        return ACCEPTED  # choosing the running macro-action continues it
+    home = ui[b, i, HOME]
+    n_bases = ei[b, N_BASES]
+    site_dist = geo[10]
+    usable = uf[b, i, FUEL] - prm[P_RESERVE] + FUEL_TOL  # fuel a sortie may still spend
+    n = 0
+    if kind == GOTO_WATER:
+        if target < 0 or target >= n_src:
+            return R_BAD_TARGET
+        if sf[b, target, 2] < prm[P_Q_THRESH]:
+            return R_SOURCE_UNUSABLE
+        length, n = plan(b, i, n_bases + target, uf, ui, ei, geo, tmp)
+        if not math.isfinite(length):
+            return R_NO_PATH
+        if prm[P_FUEL_PER_KM] * (length + site_dist[b, n_bases + target, home]) > usable:
+            return R_FUEL
+    elif kind == SCOOP:
+        s = ui[b, i, AT_SOURCE]
+        if s < 0:
+            return R_NOT_AT_SOURCE
+        if sf[b, s, 2] < prm[P_Q_THRESH]:
+            return R_SOURCE_UNUSABLE
+        if uf[b, i, WATER] >= prm[P_WATER_CAP]:
+            return R_TANK_FULL
+        target = s
+    elif kind == GOTO_HOTSPOT:
+        if target < 0 or target >= n_hot or hi[b, target, PRESENT] == 0:
+            return R_BAD_TARGET
+        if hf[b, target, INTENSITY] <= prm[P_I_SAFE]:
+            return R_HOTSPOT_INACTIVE
+        if uf[b, i, WATER] <= 0.0:
+            return R_NO_WATER
+        if _claims(b, target, i, ui, n_uav) >= prm[P_MAX_PER_HOT]:
+            return R_HOTSPOT_TAKEN
+        length, n = plan(b, i, n_bases + n_src + target, uf, ui, ei, geo, tmp)
+        if not math.isfinite(length):
+            return R_NO_PATH
+        if prm[P_FUEL_PER_KM] * (length + site_dist[b, n_bases + n_src + target, home]) > usable:
+            return R_FUEL
+    elif kind == DROP:
+        k = ui[b, i, AT_HOT]
+        if k < 0:
+            return R_NOT_AT_HOTSPOT
+        if uf[b, i, WATER] <= 0.0:
+            return R_NO_WATER
+        target = k
+    else:  # RETURN: always allowed; the sortie fuel rule keeps the way home affordable
+        if ui[b, i, AT_BASE] != 0:  # "return to base" while at base is standby
+            ui[b, i, TASK] = RETURN
+            ui[b, i, TARGET] = home
+            ui[b, i, DONE] = 1
+            return ACCEPTED
+        length, n = plan(b, i, home, uf, ui, ei, geo, tmp)
+        target = home
+    ui[b, i, TASK] = kind
+    ui[b, i, TARGET] = target
+    ui[b, i, DONE] = 0
+    if kind == GOTO_WATER or kind == GOTO_HOTSPOT or kind == RETURN:
+        for w in range(n):
+            wp[b, i, w, 0] = tmp[w, 0]
+            wp[b, i, w, 1] = tmp[w, 1]
+        ui[b, i, WP_N] = n
+        ui[b, i, WP_I] = 0
+    return ACCEPTED
+
+
+@njit(cache=True)
+def _near_nofly(b, ax, ay, bx, by, poly_box, n_poly, margin):
+    """Segment a-b's bounding box meets some no-fly polygon's box grown by `margin`."""
+    x0, x1 = min(ax, bx) - margin, max(ax, bx) + margin
+    y0, y1 = min(ay, by) - margin, max(ay, by) + margin
+    for p in range(n_poly):
+        if x1 >= poly_box[b, p, 0] and x0 <= poly_box[b, p, 1] and \
+                y1 >= poly_box[b, p, 2] and y0 <= poly_box[b, p, 3]:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _fly(b, i, prm, uf, ui, ei, wp, raster, poly_box, so):
+    """Advance along the waypoints by one step's distance. Returns (km flown, arrived)."""
+    budget = prm[P_STEP_KM]
+    flown = 0.0
+    cell = prm[P_CELL_KM]
+    while ui[b, i, WP_I] < ui[b, i, WP_N]:
+        w = ui[b, i, WP_I]
+        x = uf[b, i, UX]
+        y = uf[b, i, UY]
+        dx = wp[b, i, w, 0] - x
+        dy = wp[b, i, w, 1] - y
+        d = math.hypot(dx, dy)
+        if d <= budget + ARRIVE_TOL_KM:  # a waypoint within reach (or a rounding error) is reached
+            nx, ny = wp[b, i, w, 0], wp[b, i, w, 1]
+            ui[b, i, WP_I] += 1
+            step = min(d, budget)
+        else:
+            if budget <= 0.0:
+                break
+            nx = x + dx * budget / d
+            ny = y + dy * budget / d
+            step = budget
+        if step > 0.0:
+            if _near_nofly(b, x, y, nx, ny, poly_box, ei[b, N_POLY], cell):
+                entries, inside = geometry.count_nofly_entries(raster[b], cell, x, y, nx, ny,
+                                                               ui[b, i, IN_NOFLY] != 0)
+            else:  # far from every zone: skip the raster (it is large and cold in a batch)
+                entries, inside = 0, False
+            ui[b, i, IN_NOFLY] = 1 if inside else 0
+            so[b, i, SO_NOFLY] += entries
+            ui[b, i, AT_BASE] = 0
+            ui[b, i, AT_SOURCE] = -1
+            ui[b, i, AT_HOT] = -1
+        uf[b, i, UX] = nx
+        uf[b, i, UY] = ny
+        budget -= step
+        flown += step
+        if budget <= 0.0 and ui[b, i, WP_I] < ui[b, i, WP_N]:
+            break
+    return flown, ui[b, i, WP_I] >= ui[b, i, WP_N]
+
+
+@njit(cache=True)
+def _status(b, i, ui):
+    if ui[b, i, FAILED] != 0:
+        return ST_REPAIRING if ui[b, i, AT_BASE] != 0 else ST_FAILED
+    task = ui[b, i, TASK]
+    done = ui[b, i, DONE] != 0
+    if ui[b, i, AT_BASE] != 0 and (done or task < 0):
+        return ST_STANDBY
+    if task == GOTO_WATER:
+        return ST_HOLDING if done else ST_TO_WATER
+    if task == SCOOP:
+        return ST_HOLDING if done else ST_SCOOPING
+    if task == GOTO_HOTSPOT:
+        return ST_AT_HOTSPOT if done else ST_TO_HOTSPOT
+    if task == RETURN:
+        return ST_RETURNING
+    return ST_HOLDING
+
+
+@njit(cache=True)
+def step_kernel(commands, prm, uf, ui, hf, hi, sf, ef, ei, refusals, so, sof, geo, wp, raster,
+                poly_box, ring_inc, ring_agg, n_uav, n_src, n_hot):
+    n_env = uf.shape[0]
+    tmp = np.zeros((wp.shape[2], 2))
+    for b in range(n_env):
+        if ei[b, ENV_DONE] != 0:
+            continue
+        seed = ei[b, SEED]
+        t = ei[b, T]
+        for c in range(N_CAUSES):
+            ei[b, EV_STEP + c] = 0
+        so[b, :, :] = 0
+        so[b, :, SO_DROP_HOT] = -1
+        sof[b, :, :] = 0.0
+
+        # 1. commands
+        for i in range(n_uav):
+            reason = _command(b, i, commands[b, i, 0], commands[b, i, 1], prm, uf, ui, hf, hi, sf,
+                              ei, geo, wp, tmp, n_uav, n_src, n_hot)
+            so[b, i, SO_REFUSED] = reason
+            if reason != ACCEPTED:
+                refusals[b, reason] += 1
+
+        # 2. one step of each macro-action
+        for i in range(n_uav):
+            task = ui[b, i, TASK]
+            if task < 0 or ui[b, i, DONE] != 0:
+                continue
+            if task == GOTO_WATER or task == GOTO_HOTSPOT or task == RETURN:
+                flown, arrived = _fly(b, i, prm, uf, ui, ei, wp, raster, poly_box, so)
+                burn = flown * prm[P_FUEL_PER_KM]
+                uf[b, i, FUEL] = max(0.0, uf[b, i, FUEL] - burn)
+                uf[b, i, UAV_FUEL_USED] += burn
+                ef[b, FUEL_TOTAL] += burn
+                sof[b, i, SOF_FUEL] = burn
+                sof[b, i, SOF_DIST] = flown
+                if arrived:
+                    ui[b, i, DONE] = 1
+                    if task == GOTO_WATER:
+                        ui[b, i, AT_SOURCE] = ui[b, i, TARGET]
+                    elif task == GOTO_HOTSPOT:
+                        ui[b, i, AT_HOT] = ui[b, i, TARGET]
+                    else:  # landed: refuel is an instant reset (paper §2.4)
+                        ui[b, i, AT_BASE] = 1
+                        ei[b, LANDINGS] += 1
+                        ef[b, LANDING_FUEL_MIN] = min(ef[b, LANDING_FUEL_MIN], uf[b, i, FUEL])
+                        so[b, i, SO_LANDED] = 1
+                        uf[b, i, FUEL] = prm[P_FUEL_CAP]
+                        if ui[b, i, FAILED] != 0:
+                            ui[b, i, REPAIR_LEFT] = int(prm[P_REPAIR_STEPS])
+            elif task == SCOOP:
+                uf[b, i, WATER] = min(prm[P_WATER_CAP], uf[b, i, WATER] + prm[P_SCOOP] * prm[P_DT])
+                if uf[b, i, WATER] >= prm[P_WATER_CAP]:
+                    ui[b, i, DONE] = 1
+                    so[b, i, SO_SCOOPED] = 1
+            elif task == DROP:
+                k = ui[b, i, TARGET]
+                load = uf[b, i, WATER]
+                before = hf[b, k, INTENSITY]
+                if before > prm[P_I_SAFE]:
+                    ei[b, EFFECTIVE] += 1
+                hf[b, k, INTENSITY] = max(0.0, before - prm[P_ETA] * load)
+                if hi[b, k, FIRST_DROP] < 0:
+                    hi[b, k, FIRST_DROP] = t + 1
+                uf[b, i, WATER] = 0.0
+                ef[b, WATER_DROPPED] += load
+                ei[b, DROPS] += 1
+                ui[b, i, UAV_DROPS] += 1
+                ui[b, i, DONE] = 1
+                so[b, i, SO_DROP_HOT] = k
+
+        # 3. fire spread on active hotspots, after the drops (paper §2.4)
+        inc = 0.0
+        if prm[P_SPREAD_ON] != 0.0:
+            p = spread_probability(ef[b, WIND], prm[P_SLOPE], prm[P_P_BASE], prm[P_P_WIND],
+                                   prm[P_P_SLOPE], prm[P_P_MAX])
+            for k in range(n_hot):
+                if hi[b, k, PRESENT] == 0 or hf[b, k, INTENSITY] <= prm[P_I_SAFE]:
+                    continue
+                if rng.uniform(seed, rng.STREAM_SPREAD, t, k) < p:
+                    grown = hf[b, k, INTENSITY] * prm[P_GROWTH]
+                    inc += grown - hf[b, k, INTENSITY]
+                    hf[b, k, INTENSITY] = grown
+                    hf[b, k, BURNED] += prm[P_BURN]
+
+        # 4. the clock advances: arrivals, failures, wind
+        t += 1
+        ei[b, T] = t
+        for k in range(n_hot):
+            if hi[b, k, PRESENT] == 0 and hi[b, k, APPEAR_STEP] == t:
+                hi[b, k, PRESENT] = 1
+                ei[b, ARRIVALS] += 1
+                ef[b, DENOM_I] += hf[b, k, INTENSITY]
+                if hf[b, k, INTENSITY] > prm[P_NEW_HOT_I]:
+                    ei[b, EV_STEP + EV_NEW] = 1
+        if prm[P_FAIL_P] > 0.0:
+            for i in range(n_uav):
+                if rng.uniform(seed, rng.STREAM_FAILURE, t, i) < prm[P_FAIL_P]:
+                    ei[b, FAILURES] += 1
+                    ei[b, EV_STEP + EV_FAIL] = 1
+                    so[b, i, SO_FAILED] = 1
+                    ui[b, i, FAILED] = 1
+                    if ui[b, i, AT_BASE] != 0:  # fault found on the ground: repair starts now
+                        ui[b, i, TASK] = RETURN
+                        ui[b, i, DONE] = 1
+                        ui[b, i, REPAIR_LEFT] = int(prm[P_REPAIR_STEPS])
+                    elif not (ui[b, i, TASK] == RETURN and ui[b, i, DONE] == 0):
+                        home = ui[b, i, HOME]
+                        length, n = plan(b, i, home, uf, ui, ei, geo, tmp)
+                        for w in range(n):
+                            wp[b, i, w, 0] = tmp[w, 0]
+                            wp[b, i, w, 1] = tmp[w, 1]
+                        ui[b, i, WP_N] = n
+                        ui[b, i, WP_I] = 0
+                        ui[b, i, TASK] = RETURN
+                        ui[b, i, TARGET] = home
+                        ui[b, i, DONE] = 0
+        ef[b, WIND], ef[b, WIND_DIR] = _wind(seed, t, prm)
+
+        # repairs tick on the ground
+        for i in range(n_uav):
+            if ui[b, i, FAILED] != 0 and ui[b, i, AT_BASE] != 0 and ui[b, i, TASK] == RETURN \
+                    and ui[b, i, DONE] != 0:
+                ui[b, i, REPAIR_LEFT] -= 1
+                if ui[b, i, REPAIR_LEFT] <= 0:
+                    ui[b, i, FAILED] = 0
+                    ui[b, i, REPAIR_LEFT] = 0
+
+        # 5. events, accumulators, termination
+        for i in range(n_uav):
+            ratio = uf[b, i, FUEL] / prm[P_FUEL_CAP]
+            if ratio >= prm[P_LOW_FUEL]:
+                ui[b, i, FUEL_ARMED] = 1
+            elif ui[b, i, FUEL_ARMED] != 0:
+                ui[b, i, FUEL_ARMED] = 0
+                so[b, i, SO_LOW_FUEL] = 1
+                if ui[b, i, FAILED] == 0:
+                    ei[b, EV_STEP + EV_FUEL] = 1
+        agg = 0.0
+        n_active = 0
+        for k in range(n_hot):
+            if hi[b, k, PRESENT] != 0:
+                agg += hf[b, k, INTENSITY]
+                if hf[b, k, INTENSITY] > prm[P_I_SAFE]:
+                    n_active += 1
+        window = int(prm[P_RATE_WINDOW])
+        slot = t % (window + 1)
+        ring_inc[b, slot] = inc
+        ring_agg[b, slot] = agg
+        if t >= window:
+            grown = 0.0
+            for s in range(window + 1):
+                if s != (t - window) % (window + 1):
+                    grown += ring_inc[b, s]
+            then = ring_agg[b, (t - window) % (window + 1)]
+            fast = then > 0.0 and grown > prm[P_RATE] * then
+            if fast and ei[b, RATE_ARMED] != 0:
+                ei[b, EV_STEP + EV_RATE] = 1
+            ei[b, RATE_ARMED] = 0 if fast else 1
+        ef[b, AGG_I] = agg
+        ef[b, SUM_I] += agg
+        ei[b, N_ACTIVE] = n_active
+        fired = 0
+        for c in range(N_CAUSES):
+            if ei[b, EV_STEP + c] != 0:
+                ei[b, EV_TOTAL + c] += 1
+                fired = 1
+        ei[b, EVENT_NOW] = fired
+        ei[b, EVENT_STEPS] += fired
+
+        for i in range(n_uav):
+            ui[b, i, STATUS] = _status(b, i, ui)
+            if n_active > 0 and ui[b, i, FAILED] == 0:
+                ei[b, OP_STEPS] += 1
+                if ui[b, i, STATUS] == ST_STANDBY:
+                    ei[b, IDLE_STEPS] += 1
+        sep2 = prm[P_SEP] * prm[P_SEP]
+        for i in range(n_uav):
+            if ui[b, i, AT_BASE] != 0:
+                continue
+            for j in range(i + 1, n_uav):
+                if ui[b, j, AT_BASE] != 0:
+                    continue
+                dx = uf[b, i, UX] - uf[b, j, UX]
+                dy = uf[b, i, UY] - uf[b, j, UY]
+                if dx * dx + dy * dy < sep2:
+                    ei[b, SEP_VIOL] += 1
+                    so[b, i, SO_SEP] += 1
+                    so[b, j, SO_SEP] += 1
+        for i in range(n_uav):
+            ei[b, NOFLY_VIOL] += so[b, i, SO_NOFLY]
+
+        if n_active == 0:
+            ei[b, ENV_DONE] = 1
+        elif t >= prm[P_STEP_LIMIT]:
+            ei[b, ENV_DONE] = 1
+            ei[b, TIMED_OUT] = 1
+
+
+class FireFightSim:
+    """A batch of FireFightSim environments over one scenario.
+
+    `reset(seeds)` draws each environment's layout from its seed; `step(commands)` advances every
+    environment that is not done by one 10 s step. `commands` is int (B, N, 2): macro-action kind
+    (CONTINUE, GOTO_WATER, SCOOP, GOTO_HOTSPOT, DROP, RETURN) and its target index. Finished
+    environments stay frozen until reset (pass `env_ids` to reset some of them).
+    """
+
+    def __init__(self, scenario: Scenario, batch_size: int = 1, flight_mode: str = "planned"):
+        if flight_mode not in ("planned", "direct"):
+            raise ValueError(f"flight_mode must be 'planned' or 'direct', got {flight_mode!r}")
+        sc = scenario
+        self.scenario = sc
+        self.flight_mode = flight_mode
+        self.params = pack_params(sc)
+        B = self.batch_size = int(batch_size)
+        N = self.n_uav = sc.n_uavs
+        M = self.n_bases = sc.n_bases
+        S = self.n_sources = sc.water.count
+        H = self.n_hotspots = sc.n_hotspots_total
+        P = max(1, sc.nofly.zones + sc.nofly.ravines)
+        NN = P * ZONE_VERTICES
+        G = int(round(sc.map.side_km * 1000 / sc.map.cell_m))
+        self.home = np.repeat(np.arange(M), sc.uav.per_base)
+        self.uf = np.zeros((B, N, 5))
+        self.ui = np.zeros((B, N, 15), np.int64)
+        self.hf = np.zeros((B, H, 5))
+        self.hi = np.zeros((B, H, 4), np.int64)
+        self.sf = np.zeros((B, S, 3))
+        self.ef = np.zeros((B, 9))
+        self.ei = np.zeros((B, EI_LEN), np.int64)
+        self.refusals = np.zeros((B, N_REASONS), np.int64)
+        self.so = np.zeros((B, N, 8), np.int64)
+        self.sof = np.zeros((B, N, 2))
+        NS = M + S + H  # sites: bases, sources, hotspots
+        self.polys = np.zeros((B, P, ZONE_VERTICES, 2))
+        self.infl = np.zeros((B, P, ZONE_VERTICES, 2))
+        self.poly_n = np.zeros((B, P), np.int64)
+        self.nodes = np.zeros((B, NN, 2))
+        self.node_ok = np.zeros((B, NN), np.bool_)
+        self.gdist = np.zeros((B, NN, NN))
+        self.gnxt = np.zeros((B, NN, NN), np.int64)
+        self.sites = np.zeros((B, NS, 2))
+        self.site_see = np.zeros((B, NS, NN))
+        self.site_node = np.zeros((B, NS, NN))
+        self.site_first = np.zeros((B, NS, NN), np.int64)
+        self.site_dist = np.zeros((B, NS, NS))
+        self.site_clear = np.zeros((B, NS, NS), np.bool_)
+        self.geo = (self.infl, self.poly_n, self.nodes, self.node_ok, self.gdist, self.gnxt,
+                    self.sites, self.site_see, self.site_node, self.site_first, self.site_dist,
+                    self.site_clear)
+        self.wp = np.zeros((B, N, NN + 2, 2))
+        self.raster = np.zeros((B, G, G), np.uint8)
+        self.poly_box = np.zeros((B, P, 4))  # x0, x1, y0, y1 of each polygon
+        window = int(self.params[P_RATE_WINDOW])
+        self.ring_inc = np.zeros((B, window + 1))
+        self.ring_agg = np.zeros((B, window + 1))
+        self.layouts: list[Layout | None] = [None] * B
+        self.ei[:, ENV_DONE] = 1
+
+    # ------------------------------------------------------------------ reset / step
+    def reset(self, seeds: Sequence[int], env_ids: Sequence[int] | None = None) -> None:
+        env_ids = list(range(self.batch_size)) if env_ids is None else list(env_ids)
+        if len(seeds) != len(env_ids):
+            raise ValueError(f"reset: {len(seeds)} seeds for {len(env_ids)} environments")
+        for seed, b in zip(seeds, env_ids):
+            self._reset_one(b, int(seed))
+
+    def _reset_one(self, b: int, seed: int) -> None:
+        self.load_layout(b, seed, sample_layout(self.scenario, seed))
+
+    def load_layout(self, b: int, seed: int, lay: Layout) -> None:
+        """Reset environment b onto a given layout (tests and users build layouts by hand)."""
+        sc, prm = self.scenario, self.params
+        if (len(lay.bases), len(lay.sources), len(lay.hotspots)) != (self.n_bases, self.n_sources, self.n_hotspots):
+            raise ValueError(f"layout has {len(lay.bases)} bases, {len(lay.sources)} sources, "
+                             f"{len(lay.hotspots)} hotspots; scenario {sc.name!r} needs "
+                             f"{self.n_bases}, {self.n_sources}, {self.n_hotspots}")
+        air = lay.airspace
+        self.layouts[b] = lay
+        planned = self.flight_mode == "planned"
+        self.ei[b] = 0
+        self.ef[b] = 0.0
+        self.refusals[b] = 0
+        self.ei[b, SEED] = seed
+        self.ei[b, PLANNED] = int(planned)
+        self.ei[b, RATE_ARMED] = 1
+        self.ei[b, N_POLY] = air.n_poly
+        self.ei[b, N_NODES] = air.n_nodes
+        self.polys[b], self.infl[b], self.poly_n[b] = air.polys, air.inflated, air.poly_n
+        self.nodes[b], self.node_ok[b] = air.nodes, air.node_ok
+        self.gdist[b], self.gnxt[b] = air.dist, air.nxt
+        geometry.rasterize(air.polys, air.poly_n, air.n_poly, prm[P_CELL_KM], self.raster[b])
+        self.poly_box[b] = 0.0
+        for p, poly in enumerate(lay.polygons):
+            self.poly_box[b, p] = poly[:, 0].min(), poly[:, 0].max(), poly[:, 1].min(), poly[:, 1].max()
+        self.sf[b, :, :2] = lay.sources
+        self.sf[b, :, 2] = lay.quality
+        self.ei[b, N_BASES] = self.n_bases
+        self.ei[b, N_SOURCES] = self.n_sources
+        sites = self.sites[b]
+        sites[:] = np.concatenate([lay.bases, lay.sources, lay.hotspots])
+        if planned:
+            geometry.build_site_tables(sites, air.inflated, air.poly_n, air.n_poly, air.nodes,
+                                       air.node_ok, air.n_nodes, air.dist, self.site_see[b],
+                                       self.site_node[b], self.site_first[b], self.site_dist[b],
+                                       self.site_clear[b])
+        else:
+            self.site_dist[b] = np.linalg.norm(sites[:, None] - sites[None], axis=2)
+            self.site_clear[b] = True
+        self.hf[b] = 0.0
+        self.hi[b] = 0
+        self.hf[b, :, HX], self.hf[b, :, HY] = lay.hotspots[:, 0], lay.hotspots[:, 1]
+        self.hf[b, :, INTENSITY] = lay.intensity
+        self.hf[b, :, I_APPEAR] = lay.intensity
+        self.hi[b, :, PRIORITY] = lay.priority
+        self.hi[b, :, APPEAR_STEP] = lay.appear_step
+        self.hi[b, :, FIRST_DROP] = -1
+        self.hi[b, :, PRESENT] = lay.appear_step == 0
+        self.uf[b] = 0.0
+        self.ui[b] = 0
+        self.uf[b, :, UX] = lay.bases[self.home, 0]
+        self.uf[b, :, UY] = lay.bases[self.home, 1]
+        self.uf[b, :, FUEL] = prm[P_FUEL_CAP]
+        self.ui[b, :, HOME] = self.home
+        self.ui[b, :, TASK] = CONTINUE
+        self.ui[b, :, AT_BASE] = 1
+        self.ui[b, :, AT_SOURCE] = -1
+        self.ui[b, :, AT_HOT] = -1
+        self.ui[b, :, FUEL_ARMED] = 1
+        self.ui[b, :, STATUS] = ST_STANDBY
+        initial = float(lay.intensity[lay.appear_step == 0].sum())
+        self.ef[b, INIT_I] = initial
+        self.ef[b, DENOM_I] = initial
+        self.ef[b, SUM_I] = initial  # the t = 0 term of J_fire
+        self.ef[b, AGG_I] = initial
+        self.ef[b, LANDING_FUEL_MIN] = np.inf
+        self.ef[b, WIND], self.ef[b, WIND_DIR] = _wind(seed, 0, prm)
+        self.ring_inc[b] = 0.0
+        self.ring_agg[b] = 0.0
+        self.ring_agg[b, 0] = initial
+        self.ei[b, N_ACTIVE] = int((lay.appear_step == 0).sum())
+        self.so[b] = 0
+        self.so[b, :, SO_DROP_HOT] = -1
+        self.sof[b] = 0.0
+
+    def step(self, commands: np.ndarray) -> None:
+        commands = np.ascontiguousarray(commands, dtype=np.int64)
+        if commands.shape != (self.batch_size, self.n_uav, 2):
+            raise ValueError(f"commands must have shape {(self.batch_size, self.n_uav, 2)}, got {commands.shape}")
+        step_kernel(commands, self.params, self.uf, self.ui, self.hf, self.hi, self.sf, self.ef,
+                    self.ei, self.refusals, self.so, self.sof, self.geo, self.wp, self.raster,
+                    self.poly_box, self.ring_inc, self.ring_agg, self.n_uav, self.n_sources, self.n_hotspots)
+
+    # ------------------------------------------------------------------ views
+    def site_index(self, kind: str, index: int) -> int:
+        """Row of a base, source or hotspot in the site tables (`site_dist` etc.)."""
+        offset = {"base": 0, "source": self.n_bases, "hotspot": self.n_bases + self.n_sources}[kind]
+        return offset + index
+
+    @property
+    def done(self) -> np.ndarray:
+        return self.ei[:, ENV_DONE] != 0
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.ei[:, T]
+
+    def event_causes(self, b: int = 0) -> list[str]:
+        """The causes of E_t that fired in environment b's last step."""
+        return [name for c, name in enumerate(EVENT_NAMES) if self.ei[b, EV_STEP + c]]
+
+    def idle_commands(self) -> np.ndarray:
+        cmd = np.zeros((self.batch_size, self.n_uav, 2), np.int64)
+        cmd[:, :, 0] = CONTINUE
+        return cmd
