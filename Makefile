@@ -13,10 +13,10 @@ export NUMBA_CACHE_DIR
 
 .PHONY: demo test bench clean
 
-# Re-install whenever pyproject.toml changes. The venv's own pip is kept as is.
-$(VENV)/.installed: pyproject.toml
+# Re-install whenever the dependencies change; every version is pinned in constraints.txt.
+$(VENV)/.installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/pip install -e '.[test]'
+	$(VENV)/bin/pip install -c constraints.txt -e '.[test]'
 	touch $@
 
 demo: $(VENV)/.installed
