@@ -196,18 +196,23 @@ def _claims(b, k, skip, ui, n_uav):
 
 
 @njit(cache=True)
-def _command(b, i, kind, target, prm, uf, ui, hf, hi, sf, ei, geo, wp, tmp, n_uav, n_src, n_hot):
-    """Validate and apply one command. Returns ACCEPTED or a refusal reason."""
+def check_command(b, i, kind, target, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot):
+    """Would UAV i accept command (kind, target) now? Reads the state, changes nothing.
+
+    Returns (reason, changes, target, n_waypoints): reason is ACCEPTED or a refusal; `changes` is
+    False when an accepted command leaves the UAV as it is (CONTINUE, or the running macro-action
+    again); the flight's waypoints, if any, are in `tmp`. The agents' action masks call this same
+    function on the state their messages describe, so masks and refusals cannot disagree."""
     if kind == CONTINUE:
-        return ACCEPTED
+        return ACCEPTED, False, target, 0
     if kind < 0 or kind > RETURN:
-        return R_UNKNOWN
+        return R_UNKNOWN, False, target, 0
     if ui[b, i, FAILED] != 0:
-        return R_REPAIRING if ui[b, i, AT_BASE] != 0 else R_FAILED
+        return (R_REPAIRING if ui[b, i, AT_BASE] != 0 else R_FAILED), False, target, 0
     running = ui[b, i, DONE] == 0
     if running and kind == ui[b, i, TASK] and (kind == SCOOP or kind == DROP or kind == RETURN
                                                 or target == ui[b, i, TARGET]):
-        return ACCEPTED  # choosing the running macro-action continues it
+        return ACCEPTED, False, target, 0  # choosing the running macro-action continues it
     home = ui[b, i, HOME]
     n_bases = ei[b, N_BASES]
     site_dist = geo[10]
@@ -215,54 +220,61 @@ def _command(b, i, kind, target, prm, uf, ui, hf, hi, sf, ei, geo, wp, tmp, n_ua
     n = 0
     if kind == GOTO_WATER:
         if target < 0 or target >= n_src:
-            return R_BAD_TARGET
+            return R_BAD_TARGET, False, target, 0
         if sf[b, target, 2] < prm[P_Q_THRESH]:
-            return R_SOURCE_UNUSABLE
+            return R_SOURCE_UNUSABLE, False, target, 0
         length, n = plan(b, i, n_bases + target, uf, ui, ei, geo, tmp)
         if not math.isfinite(length):
-            return R_NO_PATH
+            return R_NO_PATH, False, target, 0
         if prm[P_FUEL_PER_KM] * (length + site_dist[b, n_bases + target, home]) > usable:
-            return R_FUEL
+            return R_FUEL, False, target, 0
     elif kind == SCOOP:
-        s = ui[b, i, AT_SOURCE]
-        if s < 0:
-            return R_NOT_AT_SOURCE
-        if sf[b, s, 2] < prm[P_Q_THRESH]:
-            return R_SOURCE_UNUSABLE
+        target = ui[b, i, AT_SOURCE]
+        if target < 0:
+            return R_NOT_AT_SOURCE, False, target, 0
+        if sf[b, target, 2] < prm[P_Q_THRESH]:
+            return R_SOURCE_UNUSABLE, False, target, 0
         if uf[b, i, WATER] >= prm[P_WATER_CAP]:
-            return R_TANK_FULL
-        target = s
+            return R_TANK_FULL, False, target, 0
     elif kind == GOTO_HOTSPOT:
         if target < 0 or target >= n_hot or hi[b, target, PRESENT] == 0:
-            return R_BAD_TARGET
+            return R_BAD_TARGET, False, target, 0
         if hf[b, target, INTENSITY] <= prm[P_I_SAFE]:
-            return R_HOTSPOT_INACTIVE
+            return R_HOTSPOT_INACTIVE, False, target, 0
         if uf[b, i, WATER] <= 0.0:
-            return R_NO_WATER
+            return R_NO_WATER, False, target, 0
         if _claims(b, target, i, ui, n_uav) >= prm[P_MAX_PER_HOT]:
-            return R_HOTSPOT_TAKEN
+            return R_HOTSPOT_TAKEN, False, target, 0
         length, n = plan(b, i, n_bases + n_src + target, uf, ui, ei, geo, tmp)
         if not math.isfinite(length):
-            return R_NO_PATH
+            return R_NO_PATH, False, target, 0
         if prm[P_FUEL_PER_KM] * (length + site_dist[b, n_bases + n_src + target, home]) > usable:
-            return R_FUEL
+            return R_FUEL, False, target, 0
     elif kind == DROP:
-        k = ui[b, i, AT_HOT]
-        if k < 0:
-            return R_NOT_AT_HOTSPOT
+        target = ui[b, i, AT_HOT]
+        if target < 0:
+            return R_NOT_AT_HOTSPOT, False, target, 0
         if uf[b, i, WATER] <= 0.0:
-            return R_NO_WATER
-        target = k
+            return R_NO_WATER, False, target, 0
     else:  # RETURN: always allowed; the sortie fuel rule keeps the way home affordable
-        if ui[b, i, AT_BASE] != 0:  # "return to base" while at base is standby
-            ui[b, i, TASK] = RETURN
-            ui[b, i, TARGET] = home
-            ui[b, i, DONE] = 1
-            return ACCEPTED
-        length, n = plan(b, i, home, uf, ui, ei, geo, tmp)
         target = home
+        if ui[b, i, AT_BASE] == 0:
+            length, n = plan(b, i, home, uf, ui, ei, geo, tmp)
+    return ACCEPTED, True, target, n
+
+
+@njit(cache=True)
+def _command(b, i, kind, target, prm, uf, ui, hf, hi, sf, ei, geo, wp, tmp, n_uav, n_src, n_hot):
+    """Validate and apply one command. Returns ACCEPTED or a refusal reason."""
+    reason, changes, target, n = check_command(b, i, kind, target, prm, uf, ui, hf, hi, sf, ei, geo,
+                                               tmp, n_uav, n_src, n_hot)
+    if not changes:
+        return reason
     ui[b, i, TASK] = kind
     ui[b, i, TARGET] = target
+    if kind == RETURN and ui[b, i, AT_BASE] != 0:  # "return to base" while at base is standby
+        ui[b, i, DONE] = 1
+        return ACCEPTED
     ui[b, i, DONE] = 0
     if kind == GOTO_WATER or kind == GOTO_HOTSPOT or kind == RETURN:
         for w in range(n):
@@ -365,6 +377,9 @@ def step_kernel(commands, prm, uf, ui, hf, hi, sf, ef, ei, refusals, so, sof, ge
 
         # 1. commands
         for i in range(n_uav):
+            if commands[b, i, 0] == CONTINUE:  # the common case; skip the call's overhead
+                so[b, i, SO_REFUSED] = ACCEPTED
+                continue
             reason = _command(b, i, commands[b, i, 0], commands[b, i, 1], prm, uf, ui, hf, hi, sf,
                               ei, geo, wp, tmp, n_uav, n_src, n_hot)
             so[b, i, SO_REFUSED] = reason
