@@ -49,7 +49,7 @@ def _reference_kernel(prm, uf, ui, hf, hi, sf, ei, geo, n_uav, n_src, n_hot, out
             water = uf[b, i, C.WATER]
             spend = uf[b, i, C.FUEL] - prm[C.P_RESERVE]
             if not any_active:
-                if ui[b, i, C.AT_BASE] == 0 and not (task == C.RETURN and running):
+                if ui[b, i, C.AT_BASE] == 0 and not running:
                     out[b, i, 0] = C.RETURN
                 continue
             if running and task != C.GOTO_HOTSPOT and task != C.DROP:
@@ -104,7 +104,7 @@ def _reference_kernel(prm, uf, ui, hf, hi, sf, ei, geo, n_uav, n_src, n_hot, out
             if best >= 0:
                 out[b, i, 0] = C.GOTO_WATER
                 out[b, i, 1] = best
-            elif ui[b, i, C.AT_BASE] == 0 and not (task == C.RETURN and running):
+            elif ui[b, i, C.AT_BASE] == 0:
                 out[b, i, 0] = C.RETURN
 
 

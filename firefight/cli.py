@@ -7,12 +7,8 @@ import json
 import sys
 import time
 
+from hierarchy.config import LevelsError
 from sim_node.scenario import SUITES, ScenarioError, load_scenario
-
-
-def _methods() -> dict:
-    from baselines.reference import ReferencePolicy
-    return {"reference": ReferencePolicy}
 
 
 def _print_metrics(m: dict) -> None:
@@ -24,20 +20,20 @@ def _print_metrics(m: dict) -> None:
 
 
 def cmd_sim(args) -> int:
+    from firefight.methods import UnknownMethod, make_method
     scenario = load_scenario(path=args.scenario) if args.scenario else load_scenario(args.suite)
-    methods = _methods()
-    if args.method not in methods:
-        print(f"firefight sim: unknown method {args.method!r}; known: {', '.join(methods)}", file=sys.stderr)
+    try:
+        method = make_method(args.method, scenario)
+    except UnknownMethod as e:
+        print(f"firefight sim: {e}", file=sys.stderr)
         return 2
-    from sim_node.episode import run_episode
-    policy = methods[args.method]()
     steps = [int(s) for s in args.render_steps.split(",")] if args.render_steps else []
     t0 = time.perf_counter()
-    result = run_episode(scenario, args.seed, policy, trace=args.trace, record=bool(args.render))
+    result = method.run(args.seed, trace=args.trace, record=bool(args.render))
     wall = time.perf_counter() - t0
     m = result.metrics
-    print(f"firefight sim: suite {scenario.name}, seed {args.seed}, method {args.method} "
-          f"({policy.flight_mode} flight), {m['steps']} steps in {wall:.2f} s")
+    print(f"firefight sim: suite {scenario.name}, seed {args.seed}, method {method.name} "
+          f"({method.flight_mode} flight), {m['steps']} steps in {wall:.2f} s")
     _print_metrics(m)
     if args.json:
         with open(args.json, "w") as f:
@@ -47,6 +43,48 @@ def cmd_sim(args) -> int:
         from sim_node.render import render_episode
         for path in render_episode(result, args.render, steps):
             print(f"wrote {path}")
+    return 0
+
+
+def cmd_diff(args) -> int:
+    from sim_node.tracediff import first_divergence
+    found = first_divergence(args.a, args.b)
+    if found is None:
+        print(f"identical: {args.a} and {args.b} (transport fields ignored)")
+        return 0
+    print(found)
+    return 1
+
+
+def cmd_spaces(args) -> int:
+    from hierarchy.config import load_levels
+    levels = load_levels(args.capacities) if args.capacities else load_levels()
+    caps = levels.capacities_for(args.suite)
+    spaces = {
+        "suite": args.suite,
+        "capacities": {k: getattr(caps, k) for k in caps.__struct_fields__},
+        "cca": {"observation": caps.cca_obs, "heads": {"base_per_hotspot_slot": [caps.hotspots, caps.bases]},
+                "action_outputs": caps.cca_heads},
+        "ba": {"observation": caps.ba_obs, "heads": {"uav": caps.ba_uavs, "hotspot": caps.ba_hotspots},
+               "action_outputs": caps.ba_heads},
+        "ua": {"observation": caps.ua_obs, "heads": {"macro": 5, "source": caps.ua_source_head},
+               "action_outputs": caps.ua_heads},
+        "flat_mappo_uav": {"observation": caps.flat_obs,
+                           "heads": {"macro": 5, "source_or_hotspot": max(caps.ua_source_head, caps.flat_hotspot_head)},
+                           "action_outputs": caps.flat_heads},
+        "critic_input": {"global_state": caps.cca_obs, "cca_commands": caps.cca_heads,
+                         "ba_commands": caps.bases * caps.ba_heads, "ua_commands": caps.uavs * caps.ua_heads,
+                         "total": caps.critic},
+    }
+    if args.json:
+        print(json.dumps(spaces, indent=2))
+    else:
+        for level in ("cca", "ba", "ua", "flat_mappo_uav"):
+            s = spaces[level]
+            print(f"{level:>15}: observation {s['observation']:>4}, action outputs {s['action_outputs']:>3}  {s['heads']}")
+        c = spaces["critic_input"]
+        print(f"{'critic input':>15}: {c['global_state']} + {c['cca_commands']} + {c['ba_commands']} + "
+              f"{c['ua_commands']} = {c['total']}")
     return 0
 
 
@@ -63,10 +101,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--render", metavar="PNG", help="draw the map at the end (and at --render-steps)")
     p.add_argument("--render-steps", metavar="T1,T2", help="also draw the map after these steps")
     p.set_defaults(func=cmd_sim)
+    p = sub.add_parser("diff", help="name the first step and field where two traces diverge")
+    p.add_argument("a")
+    p.add_argument("b")
+    p.set_defaults(func=cmd_diff)
+    p = sub.add_parser("spaces", help="observation, head and critic sizes of every level")
+    p.add_argument("--capacities", metavar="FILE", help="a levels.yaml (default: the shipped one)")
+    p.add_argument("--suite", default="static", help="apply that suite's capacity block (e.g. scale-large)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_spaces)
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except ScenarioError as e:
+    except (ScenarioError, LevelsError) as e:
         print(f"firefight: {e}", file=sys.stderr)
         return 2
 

@@ -42,10 +42,11 @@ ACCEPTED = 0
 REFUSAL_NAMES = (
     "accepted", "unknown_command", "uav_failed", "uav_repairing", "bad_target", "source_unusable",
     "not_at_source", "tank_full", "no_water", "not_at_hotspot", "hotspot_inactive", "hotspot_taken",
-    "fuel_reserve", "no_path",
+    "fuel_reserve", "no_path", "busy",
 )
 (R_UNKNOWN, R_FAILED, R_REPAIRING, R_BAD_TARGET, R_SOURCE_UNUSABLE, R_NOT_AT_SOURCE, R_TANK_FULL,
- R_NO_WATER, R_NOT_AT_HOTSPOT, R_HOTSPOT_INACTIVE, R_HOTSPOT_TAKEN, R_FUEL, R_NO_PATH) = range(1, 14)
+ R_NO_WATER, R_NOT_AT_HOTSPOT, R_HOTSPOT_INACTIVE, R_HOTSPOT_TAKEN, R_FUEL, R_NO_PATH,
+ R_BUSY) = range(1, 15)
 N_REASONS = len(REFUSAL_NAMES)
 
 # --- UAV status codes (ordered mission phases, as the CCA observes them) -----------------------
@@ -209,10 +210,16 @@ def check_command(b, i, kind, target, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_u
         return R_UNKNOWN, False, target, 0
     if ui[b, i, FAILED] != 0:
         return (R_REPAIRING if ui[b, i, AT_BASE] != 0 else R_FAILED), False, target, 0
-    running = ui[b, i, DONE] == 0
-    if running and kind == ui[b, i, TASK] and (kind == SCOOP or kind == DROP or kind == RETURN
-                                                or target == ui[b, i, TARGET]):
-        return ACCEPTED, False, target, 0  # choosing the running macro-action continues it
+    running = ui[b, i, TASK] >= 0 and ui[b, i, DONE] == 0
+    if running:
+        if kind == ui[b, i, TASK] and (kind == SCOOP or kind == DROP or kind == RETURN
+                                       or target == ui[b, i, TARGET]):
+            return ACCEPTED, False, target, 0  # choosing the running macro-action continues it
+        # a macro-action runs to completion (the sortie fuel rule guarantees it can), unless it
+        # can no longer achieve anything: a flight to a hotspot that has gone out
+        k = ui[b, i, TARGET]
+        if not (ui[b, i, TASK] == GOTO_HOTSPOT and hf[b, k, INTENSITY] <= prm[P_I_SAFE]):
+            return R_BUSY, False, target, 0
     home = ui[b, i, HOME]
     n_bases = ei[b, N_BASES]
     site_dist = geo[10]
@@ -643,36 +650,17 @@ class FireFightSim:
                              f"{self.n_bases}, {self.n_sources}, {self.n_hotspots}")
         air = lay.airspace
         self.layouts[b] = lay
-        planned = self.flight_mode == "planned"
         self.ei[b] = 0
         self.ef[b] = 0.0
         self.refusals[b] = 0
         self.ei[b, SEED] = seed
-        self.ei[b, PLANNED] = int(planned)
         self.ei[b, RATE_ARMED] = 1
-        self.ei[b, N_POLY] = air.n_poly
-        self.ei[b, N_NODES] = air.n_nodes
-        self.polys[b], self.infl[b], self.poly_n[b] = air.polys, air.inflated, air.poly_n
-        self.nodes[b], self.node_ok[b] = air.nodes, air.node_ok
-        self.gdist[b], self.gnxt[b] = air.dist, air.nxt
-        geometry.rasterize(air.polys, air.poly_n, air.n_poly, prm[P_CELL_KM], self.raster[b])
-        self.poly_box[b] = 0.0
-        for p, poly in enumerate(lay.polygons):
-            self.poly_box[b, p] = poly[:, 0].min(), poly[:, 0].max(), poly[:, 1].min(), poly[:, 1].max()
+        self.load_airspace(b, air, self.flight_mode == "planned")
+        self.sites[b] = np.concatenate([lay.bases, lay.sources, lay.hotspots])
         self.sf[b, :, :2] = lay.sources
         self.sf[b, :, 2] = lay.quality
-        self.ei[b, N_BASES] = self.n_bases
-        self.ei[b, N_SOURCES] = self.n_sources
-        sites = self.sites[b]
-        sites[:] = np.concatenate([lay.bases, lay.sources, lay.hotspots])
-        if planned:
-            geometry.build_site_tables(sites, air.inflated, air.poly_n, air.n_poly, air.nodes,
-                                       air.node_ok, air.n_nodes, air.dist, self.site_see[b],
-                                       self.site_node[b], self.site_first[b], self.site_dist[b],
-                                       self.site_clear[b])
-        else:
-            self.site_dist[b] = np.linalg.norm(sites[:, None] - sites[None], axis=2)
-            self.site_clear[b] = True
+        every = np.ones(self.sites.shape[1], np.bool_)
+        self.fill_site_tables(b, every, every)
         self.hf[b] = 0.0
         self.hi[b] = 0
         self.hf[b, :, HX], self.hf[b, :, HY] = lay.hotspots[:, 0], lay.hotspots[:, 1]
@@ -708,6 +696,37 @@ class FireFightSim:
         self.so[b] = 0
         self.so[b, :, SO_DROP_HOT] = -1
         self.sof[b] = 0.0
+
+    def load_airspace(self, b: int, air, planned: bool) -> None:
+        """Environment b's no-fly polygons, visibility graph and raster (agents' views use it too)."""
+        self.ei[b, PLANNED] = int(planned)
+        self.ei[b, N_POLY] = air.n_poly
+        self.ei[b, N_NODES] = air.n_nodes
+        self.ei[b, N_BASES] = self.n_bases
+        self.ei[b, N_SOURCES] = self.n_sources
+        self.polys[b], self.infl[b], self.poly_n[b] = air.polys, air.inflated, air.poly_n
+        self.nodes[b], self.node_ok[b] = air.nodes, air.node_ok
+        self.gdist[b], self.gnxt[b] = air.dist, air.nxt
+        geometry.rasterize(air.polys, air.poly_n, air.n_poly, self.params[P_CELL_KM], self.raster[b])
+        self.poly_box[b] = 0.0
+        for p in range(air.n_poly):
+            poly = air.polys[p, : air.poly_n[p]]
+            self.poly_box[b, p] = poly[:, 0].min(), poly[:, 0].max(), poly[:, 1].min(), poly[:, 1].max()
+
+    def fill_site_tables(self, b: int, known: np.ndarray, fresh: np.ndarray) -> None:
+        """Path tables between the `known` sites, for pairs involving a `fresh` one."""
+        if self.ei[b, PLANNED]:
+            geometry.build_site_tables(self.sites[b], known, fresh, self.infl[b], self.poly_n[b],
+                                       self.ei[b, N_POLY], self.nodes[b], self.node_ok[b],
+                                       self.ei[b, N_NODES], self.gdist[b], self.site_see[b],
+                                       self.site_node[b], self.site_first[b], self.site_dist[b],
+                                       self.site_clear[b])
+        else:
+            sites = self.sites[b]
+            pair = np.outer(known, known) & (fresh[:, None] | fresh[None, :])
+            euclid = np.linalg.norm(sites[:, None] - sites[None], axis=2)
+            self.site_dist[b][pair] = euclid[pair]
+            self.site_clear[b][pair] = True
 
     def step(self, commands: np.ndarray) -> None:
         commands = np.ascontiguousarray(commands, dtype=np.int64)

@@ -306,22 +306,25 @@ def count_nofly_entries(raster, cell_km, ax, ay, bx, by, inside):
 
 
 @njit(cache=True)
-def build_site_tables(sites, inflated, poly_n, n_poly, nodes, node_ok, n_nodes, dist, site_see,
-                      site_node, site_first, site_dist, site_clear):
-    """Shortest paths between fixed sites (bases, sources, hotspots), computed once per layout.
+def build_site_tables(sites, known, fresh, inflated, poly_n, n_poly, nodes, node_ok, n_nodes, dist,
+                      site_see, site_node, site_first, site_dist, site_clear):
+    """Shortest paths between fixed sites (bases, sources, hotspots).
 
     `site_see[a, i]`: straight distance from site a to node i if visible, else inf;
     `site_node[a, j]`: shortest distance from site a to node j, first node `site_first[a, j]`;
     `site_dist[a, c]` / `site_clear[a, c]`: shortest distance between sites, and whether the
-    straight line is free. Queries between sites then cost one pass over the nodes."""
+    straight line is free. Rows of `fresh` sites are (re)computed, and every pair of `known` sites
+    that involves one. The simulator fills all sites at reset; an agent adds hotspots as they
+    appear. A pair's entries depend only on its two sites, so both get identical numbers."""
     n_sites = sites.shape[0]
     for a in range(n_sites):
+        if not fresh[a]:
+            continue
         for i in range(n_nodes):
             site_see[a, i] = INF
             if node_ok[i] and segment_clear(sites[a, 0], sites[a, 1], nodes[i, 0], nodes[i, 1],
                                             inflated, poly_n, n_poly):
                 site_see[a, i] = math.hypot(nodes[i, 0] - sites[a, 0], nodes[i, 1] - sites[a, 1])
-    for a in range(n_sites):
         for j in range(n_nodes):
             best = INF
             first = -1
@@ -333,7 +336,11 @@ def build_site_tables(sites, inflated, poly_n, n_poly, nodes, node_ok, n_nodes, 
             site_node[a, j] = best
             site_first[a, j] = first
     for a in range(n_sites):
+        if not known[a]:
+            continue
         for c in range(n_sites):
+            if not known[c] or not (fresh[a] or fresh[c]):
+                continue
             clear = segment_clear(sites[a, 0], sites[a, 1], sites[c, 0], sites[c, 1], inflated,
                                   poly_n, n_poly)
             site_clear[a, c] = clear

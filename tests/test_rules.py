@@ -231,7 +231,7 @@ def test_return_while_at_base_is_standby(tmp_path):
     assert sim.ei[0, C.LANDINGS] == 0 and sim.ui[0, 0, C.STATUS] == C.ST_STANDBY
 
 
-def test_running_macro_action_persists_and_can_be_interrupted(tmp_path):
+def test_running_macro_action_runs_to_completion(tmp_path):
     sc = tiny(tmp_path)
     lay = layout(sc, [[0, 0]], [[10 * STEP_KM, 0]], [[30, 30]], [3000.0])
     sim = sim_on(sc, lay)
@@ -239,8 +239,23 @@ def test_running_macro_action_persists_and_can_be_interrupted(tmp_path):
     step(sim)                      # CONTINUE keeps flying
     step(sim, (C.GOTO_WATER, 0))   # re-issuing the running macro-action continues it
     assert sim.uf[0, 0, C.UX] == pytest.approx(3 * STEP_KM)
-    assert list(step(sim, C.RETURN)) == [C.ACCEPTED]  # another one interrupts it
-    assert sim.uf[0, 0, C.UX] == pytest.approx(2 * STEP_KM)
+    assert list(step(sim, C.RETURN)) == [C.R_BUSY]  # another one cannot replace it...
+    assert sim.uf[0, 0, C.UX] == pytest.approx(4 * STEP_KM)
+    while sim.ui[0, 0, C.DONE] == 0:
+        step(sim)
+    assert list(step(sim, C.RETURN)) == [C.ACCEPTED]  # ...once it is done, anything feasible goes
+
+
+def test_flight_to_a_hotspot_that_went_out_can_be_replaced(tmp_path):
+    sc = tiny(tmp_path, n_uav=2, n_hot=2, hotspots={"max_uavs_per_hotspot": 2})
+    lay = layout(sc, [[0, 0]], [[5, 0]], [[0, 20 * STEP_KM], [STEP_KM, 0]], [2000.0, 3000.0])
+    sim = sim_on(sc, lay)
+    sim.uf[0, :, C.WATER] = 3000.0
+    step(sim, (C.GOTO_HOTSPOT, 0), (C.GOTO_HOTSPOT, 1))
+    assert list(step(sim, (C.GOTO_HOTSPOT, 1), None)) == [C.R_BUSY, C.ACCEPTED]
+    sim.hf[0, 0, C.INTENSITY] = 50.0  # put out by someone else
+    assert list(step(sim, (C.GOTO_HOTSPOT, 1), None)) == [C.ACCEPTED, C.ACCEPTED]
+    assert sim.ui[0, 0, C.TARGET] == 1
 
 
 def test_failed_uav_returns_and_is_repaired_after_landing(tmp_path):

@@ -1,0 +1,165 @@
+"""The Command-Centre Agent (CCA, paper §3.2.1): observation, K heads over M bases, decoding,
+reward and the scripted rule.
+
+Observation, 4K + 3M + N(M+3) + 3S + 1 = 165 floats at benchmark capacities (positions in map
+sides; docs/spaces.md):
+  per hotspot slot (4): x, y, intensity / I_norm, priority / 10
+        (active hotspots; descending priority and intensity, then distance to the nearest base)
+  per base (3):         x, y, available UAV share (from the BA summaries)
+  per UAV (M+3):        home-base one-hot, x, y, status / 8
+  per source (3):       x, y, quality
+  mission time (1):     step / step limit
+Heads: one categorical over the M bases per hotspot slot; the joint log-probability sums the valid
+heads (paper §4.1). With more active hotspots than K, they are clustered into K groups by k-means
+(scipy, seeded by episode and step) and each group is a slot: its centroid, summed intensity and
+highest priority; the group's base takes all its hotspots (paper §3.2.1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from scipy.cluster.vq import kmeans2
+
+from base_node.ba import hotspot_order
+from sim_node import core as C
+
+
+@njit(cache=True)
+def cca_features(ent_x, ent_y, ent_i, ent_p, sites, n_bases, base_avail, uf, ui, sf, n_uav, n_src,
+                 side, i_norm, t_frac, K, M, N, S, obs, slot_ent):
+    """Fill obs (165) and slot_ent (K: entity index per slot, -1 empty)."""
+    obs[:] = 0.0
+    slot_ent[:] = -1
+    n = ent_x.shape[0]
+    dist = np.empty(n)
+    for e in range(n):
+        best = np.inf
+        for m in range(n_bases):
+            best = min(best, np.hypot(ent_x[e] - sites[0, m, 0], ent_y[e] - sites[0, m, 1]))
+        dist[e] = best
+    ids = np.arange(n)
+    hotspot_order(ids, ent_p, ent_i, dist)
+    for s in range(min(n, K)):
+        e = ids[s]
+        slot_ent[s] = e
+        obs[4 * s + 0] = ent_x[e] / side
+        obs[4 * s + 1] = ent_y[e] / side
+        obs[4 * s + 2] = ent_i[e] / i_norm
+        obs[4 * s + 3] = ent_p[e] / 10.0
+    o = 4 * K
+    for m in range(n_bases):
+        obs[o + 3 * m + 0] = sites[0, m, 0] / side
+        obs[o + 3 * m + 1] = sites[0, m, 1] / side
+        obs[o + 3 * m + 2] = base_avail[m]
+    o = 4 * K + 3 * M
+    w = M + 3
+    for i in range(n_uav):
+        obs[o + w * i + ui[0, i, C.HOME]] = 1.0
+        obs[o + w * i + M + 0] = uf[0, i, C.UX] / side
+        obs[o + w * i + M + 1] = uf[0, i, C.UY] / side
+        obs[o + w * i + M + 2] = ui[0, i, C.STATUS] / 8.0
+    o = 4 * K + 3 * M + N * w
+    for s in range(n_src):
+        obs[o + 3 * s + 0] = sf[0, s, 0] / side
+        obs[o + 3 * s + 1] = sf[0, s, 1] / side
+        obs[o + 3 * s + 2] = sf[0, s, 2]
+    obs[o + 3 * S] = t_frac
+
+
+@dataclass
+class CcaObservation:
+    obs: np.ndarray          # (D,)
+    mask: np.ndarray         # (K*M,) head k's base m valid
+    slot_members: list       # per slot: the hotspot ids it stands for
+
+
+def observe(view: C.FireFightSim, caps, i_norm: float, base_avail: np.ndarray, t_frac: float,
+            cluster_seed: int) -> CcaObservation:
+    """The CCA's observation of a batch-of-1 world (a WorldView, or the simulator itself)."""
+    sc = view.scenario
+    K, M, N, S = caps.hotspots, caps.bases, caps.uavs, caps.sources
+    hf, hi = view.hf[0], view.hi[0]
+    active = np.flatnonzero((hi[:, C.PRESENT] != 0) & (hf[:, C.INTENSITY] > sc.hotspots.safe_intensity))
+    members: list = [[int(k)] for k in active]
+    ex, ey = hf[active, C.HX], hf[active, C.HY]
+    ei_, ep = hf[active, C.INTENSITY], hi[active, C.PRIORITY].astype(np.float64)
+    if active.size > K:
+        pts = np.stack([ex, ey], axis=1)
+        _, label = kmeans2(pts, K, seed=np.random.default_rng(cluster_seed), minit="++")
+        groups = [np.flatnonzero(label == c) for c in range(K)]
+        groups = [g for g in groups if g.size]
+        members = [active[g].tolist() for g in groups]
+        ex = np.array([pts[g, 0].mean() for g in groups])
+        ey = np.array([pts[g, 1].mean() for g in groups])
+        ei_ = np.array([hf[active[g], C.INTENSITY].sum() for g in groups])
+        ep = np.array([hi[active[g], C.PRIORITY].max() for g in groups], np.float64)
+    obs = np.zeros(caps.cca_obs, np.float32)
+    obs64 = np.zeros(caps.cca_obs)
+    slot_ent = np.zeros(K, np.int64)
+    cca_features(np.ascontiguousarray(ex), np.ascontiguousarray(ey), np.ascontiguousarray(ei_),
+                 np.ascontiguousarray(ep), view.sites, view.n_bases, base_avail, view.uf, view.ui,
+                 view.sf, view.n_uav, view.n_sources, sc.map.side_km, i_norm, t_frac, K, M, N, S,
+                 obs64, slot_ent)
+    obs[:] = obs64
+    mask = np.zeros((K, M), bool)
+    mask[slot_ent >= 0, : view.n_bases] = True
+    slots = [members[e] if e >= 0 else [] for e in slot_ent]
+    return CcaObservation(obs, mask.reshape(-1), slots)
+
+
+def decode(actions: np.ndarray, observation: CcaObservation, n_hotspots: int) -> np.ndarray:
+    """Per-slot base choices -> the base in charge of every hotspot (-1: none)."""
+    assigned = np.full(n_hotspots, -1, np.int64)
+    for slot, base in enumerate(actions):
+        if base >= 0:
+            assigned[observation.slot_members[slot]] = base
+    return assigned
+
+
+def scripted_logits(obs: np.ndarray, mask: np.ndarray, caps, cycle: float = 1.0) -> np.ndarray:
+    """Nearest base by flight time, with load balance: slot by slot (most urgent first), the base
+    minimising distance + cycle * (hotspots it already got + 1) / its UAVs, all in map sides
+    (a water-fire-water cycle is about one map side of flying), UAV counts read off the one-hots."""
+    K, M, N = caps.hotspots, caps.bases, caps.uavs
+    logits = np.full(mask.shape, -1e9, np.float32)
+    for r in range(obs.shape[0]):
+        m = mask[r].reshape(K, M)
+        base = obs[r, 4 * K:4 * K + 3 * M].reshape(M, 3)
+        uavs = obs[r, 4 * K + 3 * M:4 * K + 3 * M + N * (M + 3)].reshape(N, M + 3)[:, :M].sum(axis=0)
+        load = np.zeros(M)
+        for s in range(K):
+            if not m[s].any():
+                continue
+            hx, hy = obs[r, 4 * s], obs[r, 4 * s + 1]
+            cost = np.hypot(base[:, 0] - hx, base[:, 1] - hy) + cycle * (load + 1) / np.maximum(uavs, 1e-9)
+            cost[~m[s]] = np.inf
+            j = int(np.argmin(cost))
+            load[j] += 1
+            logits[r, s * M + j] = 0.0
+    return logits
+
+
+def imbalance(view: C.FireFightSim, assigned: np.ndarray, i_norm: float) -> float:
+    """Variance over bases of their workload: the estimated round-trip flight time (h) to their
+    hotspots plus the priority-weighted intensity of those hotspots (paper §3.5)."""
+    sc = view.scenario
+    hf, hi = view.hf[0], view.hi[0]
+    speed = sc.uav.cruise_speed_kmh
+    work = np.zeros(view.n_bases)
+    hot0 = view.n_bases + view.n_sources
+    for k in np.flatnonzero(assigned >= 0):
+        j = assigned[k]
+        if hi[k, C.PRESENT] and hf[k, C.INTENSITY] > sc.hotspots.safe_intensity:
+            trip = 2.0 * view.site_dist[0, hot0 + k, j] / speed
+            work[j] += trip + hi[k, C.PRIORITY] / 10.0 * hf[k, C.INTENSITY] / i_norm
+    return float(work.var())
+
+
+def reward(cfg, total_intensity: float, initial_intensity: float, dt_s: float, imbalance_value: float) -> float:
+    """Paper §3.5: -w_f * sum I - w_t * dt - w_b * Imbalance, with sum I in units of the initial
+    aggregate intensity and dt in minutes (levels.yaml)."""
+    fire = total_intensity / max(1.0, initial_intensity) / cfg.fire_scale
+    return -(cfg.w_fire * fire + cfg.w_time * dt_s / cfg.time_unit_s + cfg.w_balance * imbalance_value)

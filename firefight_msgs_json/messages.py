@@ -1,0 +1,202 @@
+"""The messages the levels exchange (SPEC §5, paper §3.3.1), one typed struct each, as JSON.
+
+Every message starts with the same envelope: `schema` (its name), `version`, `sender`, `boot_id`
+(increases across restarts of the sender), `seq` (per sender) and `step` (the simulation step it
+belongs to). Every decision step sends each subordinate the *complete* command in force ("no
+change" repeats it), so the last message alone restores a restarted receiver.
+
+`encode(msg) -> bytes` and `decode(data, Type) -> msg`; decode validates types, ranges and the schema
+name and raises `MessageError` naming the field. NaN and Infinity are not JSON and are refused.
+On ROS these travel as `std_msgs/String` (the JSON text); in-process the same objects are passed.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, ClassVar
+
+import msgspec
+
+VERSION = 1
+
+NonNegInt = Annotated[int, msgspec.Meta(ge=0)]
+Index = Annotated[int, msgspec.Meta(ge=-1)]  # -1 = none
+Step = Annotated[int, msgspec.Meta(ge=0)]
+
+
+class MessageError(ValueError):
+    """A message could not be decoded; the text names the field (`$.uav_x[3]`)."""
+
+
+class Envelope(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    SCHEMA: ClassVar[str] = ""
+    schema: str
+    version: int = VERSION
+    sender: str
+    boot_id: NonNegInt
+    seq: NonNegInt
+    step: Step
+
+
+class EpisodeLayout(Envelope, kw_only=True):
+    """Sent once per episode by the simulator; a new `episode_id` resets every recurrent state.
+    Holds what is fixed for the episode and public: bases, sources, the no-fly polygons, the UAVs'
+    home bases and the hotspot capacity (hotspots themselves arrive in world states)."""
+    SCHEMA: ClassVar[str] = "firefight/episode_layout"
+    episode_id: str
+    suite: str
+    seed: int
+    flight_mode: str
+    map_side_km: float
+    bases: list[tuple[float, float]]
+    sources: list[tuple[float, float]]
+    source_quality: list[Annotated[float, msgspec.Meta(ge=0, le=1)]]
+    uav_home: list[NonNegInt]
+    hotspot_capacity: NonNegInt
+    nofly_polygons: list[list[tuple[float, float]]]
+
+
+class WorldState(Envelope, kw_only=True):
+    """The global situation every 10 s of sim time, struct-of-arrays (paper §4.4). UAV lists are
+    indexed by UAV id; hotspot lists hold only the hotspots present, with their ids."""
+    SCHEMA: ClassVar[str] = "firefight/world_state"
+    episode_id: str
+    wind_mps: float
+    wind_dir_deg: float
+    uav_x: list[float]
+    uav_y: list[float]
+    uav_fuel: list[float]
+    uav_water: list[float]
+    uav_task: list[Annotated[int, msgspec.Meta(ge=-1, le=4)]]
+    uav_target: list[Index]
+    uav_done: list[bool]
+    uav_failed: list[bool]
+    uav_at_base: list[bool]
+    uav_at_source: list[Index]
+    uav_at_hotspot: list[Index]
+    uav_status: list[Annotated[int, msgspec.Meta(ge=0, le=8)]]
+    uav_drops: list[NonNegInt]
+    hotspot_id: list[NonNegInt]
+    hotspot_x: list[float]
+    hotspot_y: list[float]
+    hotspot_intensity: list[Annotated[float, msgspec.Meta(ge=0)]]
+    hotspot_priority: list[Annotated[int, msgspec.Meta(ge=1, le=10)]]
+    hotspot_appear_step: list[Step]
+    events: list[str]
+    done: bool
+
+
+class CcaAssignment(Envelope, kw_only=True):
+    """Command centre -> every base: the base in charge of each active hotspot (the whole map)."""
+    SCHEMA: ClassVar[str] = "firefight/cca_assignment"
+    episode_id: str
+    hotspot_id: list[NonNegInt]
+    base: list[NonNegInt]
+
+
+class BaTask(Envelope, kw_only=True):
+    """Base -> one of its UAVs: the hotspot it is to suppress (-1: none), complete each time."""
+    SCHEMA: ClassVar[str] = "firefight/ba_task"
+    episode_id: str
+    base: NonNegInt
+    uav: NonNegInt
+    hotspot: Index
+
+
+class UavCommand(Envelope, kw_only=True):
+    """UAV -> simulator: the macro-action for this step (kind -1 = continue)."""
+    SCHEMA: ClassVar[str] = "firefight/uav_command"
+    episode_id: str
+    uav: NonNegInt
+    kind: Annotated[int, msgspec.Meta(ge=-1, le=4)]
+    target: Index
+
+
+class UavStatus(Envelope, kw_only=True):
+    """UAV -> its base, every step: what it is doing and what it has left."""
+    SCHEMA: ClassVar[str] = "firefight/uav_status"
+    episode_id: str
+    uav: NonNegInt
+    base: NonNegInt
+    status: Annotated[int, msgspec.Meta(ge=0, le=8)]
+    fuel_kg: Annotated[float, msgspec.Meta(ge=0)]
+    water_kg: Annotated[float, msgspec.Meta(ge=0)]
+    hotspot: Index
+
+
+class BaSummary(Envelope, kw_only=True):
+    """Base -> command centre every 60 s, and at once when it has hotspots no UAV can take
+    (paper §3.3.1: the BA reports its resource state so the CCA can reassign)."""
+    SCHEMA: ClassVar[str] = "firefight/ba_summary"
+    episode_id: str
+    base: NonNegInt
+    uavs: NonNegInt
+    available: NonNegInt
+    failed: NonNegInt
+    mean_fuel_ratio: Annotated[float, msgspec.Meta(ge=0, le=1)]
+    unserved_hotspots: list[NonNegInt]
+
+
+class Event(Envelope, kw_only=True):
+    """Simulator -> command centre and bases: E_t = 1 at this step, with its causes."""
+    SCHEMA: ClassVar[str] = "firefight/event"
+    episode_id: str
+    causes: list[str]
+
+
+MESSAGE_TYPES = (EpisodeLayout, WorldState, CcaAssignment, BaTask, UavCommand, UavStatus, BaSummary, Event)
+
+_encoder = msgspec.json.Encoder()
+_decoders = {t: msgspec.json.Decoder(t) for t in MESSAGE_TYPES}
+
+
+def encode(msg: Envelope) -> bytes:
+    return _encoder.encode(msg)
+
+
+def decode(data: bytes | str, kind: type[Envelope]):
+    """Decode and validate one message of type `kind`; raises MessageError naming the field."""
+    try:
+        msg = _decoders[kind].decode(data)
+    except msgspec.ValidationError as e:
+        raise MessageError(f"{kind.SCHEMA}: {e}") from None
+    except msgspec.DecodeError as e:
+        raise MessageError(f"{kind.SCHEMA}: not valid JSON ({e})") from None
+    if msg.schema != kind.SCHEMA:
+        raise MessageError(f"{kind.SCHEMA}: field `$.schema` is {msg.schema!r}, expected {kind.SCHEMA!r}")
+    if msg.version != VERSION:
+        raise MessageError(f"{kind.SCHEMA}: field `$.version` is {msg.version}, this build reads {VERSION}")
+    _check_lengths(msg)
+    return msg
+
+
+def _check_lengths(msg) -> None:
+    """Parallel lists must have equal lengths (msgspec cannot say so in the type)."""
+    groups = {
+        WorldState: (("uav_x", "uav_y", "uav_fuel", "uav_water", "uav_task", "uav_target", "uav_done",
+                      "uav_failed", "uav_at_base", "uav_at_source", "uav_at_hotspot", "uav_status",
+                      "uav_drops"),
+                     ("hotspot_id", "hotspot_x", "hotspot_y", "hotspot_intensity", "hotspot_priority",
+                      "hotspot_appear_step")),
+        CcaAssignment: (("hotspot_id", "base"),),
+        EpisodeLayout: (("sources", "source_quality"),),
+    }.get(type(msg), ())
+    for fields in groups:
+        n = len(getattr(msg, fields[0]))
+        for f in fields[1:]:
+            if len(getattr(msg, f)) != n:
+                raise MessageError(f"{msg.SCHEMA}: field `$.{f}` has {len(getattr(msg, f))} entries, "
+                                   f"`$.{fields[0]}` has {n}")
+
+
+class Outbox:
+    """Stamps envelopes for one sender: schema, version, boot_id (its start time) and seq."""
+
+    def __init__(self, sender: str, boot_id: int):
+        self.sender = sender
+        self.boot_id = boot_id
+        self.seq = 0
+
+    def make(self, message_type: type[Envelope], step: int, **fields):
+        self.seq += 1
+        return message_type(schema=message_type.SCHEMA, sender=self.sender, boot_id=self.boot_id, seq=self.seq,
+                    step=step, **fields)

@@ -1,0 +1,129 @@
+"""The world as messages: what the simulator sends, and an agent's view rebuilt from it.
+
+`layout_message` and `world_message` turn a simulator environment into the EpisodeLayout and
+WorldState messages (SPEC §5). `WorldView` is the receiving side: a batch-of-1 FireFightSim whose
+arrays are filled only from those messages, so the agents' observation builders and action masks
+run the very code (`core.check_command`) the simulator judges commands with. Hotspots enter the
+view as they appear in world states; nothing about future arrivals is sent.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from firefight_msgs_json import EpisodeLayout, Outbox, WorldState
+from sim_node import core as C
+from sim_node.layout import build_airspace
+from sim_node.scenario import Scenario
+
+
+def episode_id(sim: C.FireFightSim, b: int) -> str:
+    return f"{sim.scenario.name}/{int(sim.ei[b, C.SEED])}"
+
+
+def layout_message(sim: C.FireFightSim, b: int, outbox: Outbox) -> EpisodeLayout:
+    lay = sim.layouts[b]
+    return outbox.make(
+        EpisodeLayout, int(sim.ei[b, C.T]), episode_id=episode_id(sim, b), suite=sim.scenario.name,
+        seed=int(sim.ei[b, C.SEED]), flight_mode=sim.flight_mode, map_side_km=sim.scenario.map.side_km,
+        bases=[tuple(p) for p in lay.bases.tolist()], sources=[tuple(p) for p in lay.sources.tolist()],
+        source_quality=lay.quality.tolist(), uav_home=sim.home.tolist(),
+        hotspot_capacity=sim.n_hotspots,
+        nofly_polygons=[[tuple(v) for v in p.tolist()] for p in lay.polygons])
+
+
+def world_message(sim: C.FireFightSim, b: int, outbox: Outbox) -> WorldState:
+    uf, ui = sim.uf[b], sim.ui[b]
+    present = np.flatnonzero(sim.hi[b, :, C.PRESENT])
+    hf, hi = sim.hf[b, present], sim.hi[b, present]
+    return outbox.make(
+        WorldState, int(sim.ei[b, C.T]), episode_id=episode_id(sim, b),
+        wind_mps=float(sim.ef[b, C.WIND]), wind_dir_deg=float(sim.ef[b, C.WIND_DIR]),
+        uav_x=uf[:, C.UX].tolist(), uav_y=uf[:, C.UY].tolist(), uav_fuel=uf[:, C.FUEL].tolist(),
+        uav_water=uf[:, C.WATER].tolist(), uav_task=ui[:, C.TASK].tolist(),
+        uav_target=ui[:, C.TARGET].tolist(), uav_done=(ui[:, C.DONE] != 0).tolist(),
+        uav_failed=(ui[:, C.FAILED] != 0).tolist(), uav_at_base=(ui[:, C.AT_BASE] != 0).tolist(),
+        uav_at_source=ui[:, C.AT_SOURCE].tolist(), uav_at_hotspot=ui[:, C.AT_HOT].tolist(),
+        uav_status=ui[:, C.STATUS].tolist(), uav_drops=ui[:, C.UAV_DROPS].tolist(),
+        hotspot_id=present.tolist(),
+        hotspot_x=hf[:, C.HX].tolist(), hotspot_y=hf[:, C.HY].tolist(),
+        hotspot_intensity=hf[:, C.INTENSITY].tolist(), hotspot_priority=hi[:, C.PRIORITY].tolist(),
+        hotspot_appear_step=hi[:, C.APPEAR_STEP].tolist(), events=sim.event_causes(b),
+        done=bool(sim.ei[b, C.ENV_DONE]))
+
+
+class ViewError(ValueError):
+    """A message does not fit the view (wrong episode, UAV count, hotspot id out of range)."""
+
+
+class WorldView(C.FireFightSim):
+    """An agent's picture of the world, rebuilt from EpisodeLayout + WorldState messages only."""
+
+    def __init__(self, scenario: Scenario):
+        super().__init__(scenario, batch_size=1)
+        self.episode_id: str | None = None
+        self.known = np.zeros(self.sites.shape[1], np.bool_)
+        self.step_seen = -1
+
+    def load(self, msg: EpisodeLayout) -> None:
+        sc = self.scenario
+        if (len(msg.bases), len(msg.sources), len(msg.uav_home)) != (self.n_bases, self.n_sources, self.n_uav):
+            raise ViewError(f"{msg.SCHEMA}: {len(msg.bases)} bases, {len(msg.sources)} sources, "
+                            f"{len(msg.uav_home)} UAVs do not match scenario {sc.name!r}")
+        if msg.hotspot_capacity != self.n_hotspots:
+            raise ViewError(f"{msg.SCHEMA}: field `$.hotspot_capacity` is {msg.hotspot_capacity}, "
+                            f"scenario {sc.name!r} has {self.n_hotspots}")
+        polygons = [np.asarray(p, float) for p in msg.nofly_polygons]
+        air = build_airspace(polygons, sc.nofly.zones + sc.nofly.ravines, sc.map.cell_m / 1000)
+        self.ei[0] = 0
+        self.ef[0] = 0.0
+        self.hi[0] = 0
+        self.hf[0] = 0.0
+        self.flight_mode = msg.flight_mode
+        self.load_airspace(0, air, msg.flight_mode == "planned")
+        self.sites[0] = 0.0
+        self.sites[0, : self.n_bases] = msg.bases
+        self.sites[0, self.n_bases: self.n_bases + self.n_sources] = msg.sources
+        self.sf[0, :, :2] = msg.sources
+        self.sf[0, :, 2] = msg.source_quality
+        self.home = np.asarray(msg.uav_home, np.int64)
+        self.ui[0, :, C.HOME] = self.home
+        self.known[:] = False
+        self.known[: self.n_bases + self.n_sources] = True
+        self.fill_site_tables(0, self.known, self.known.copy())
+        self.episode_id = msg.episode_id
+        self.step_seen = -1
+
+    def update(self, msg: WorldState) -> None:
+        if msg.episode_id != self.episode_id:
+            raise ViewError(f"{msg.SCHEMA}: episode {msg.episode_id!r}, but the layout was for {self.episode_id!r}")
+        if len(msg.uav_x) != self.n_uav:
+            raise ViewError(f"{msg.SCHEMA}: field `$.uav_x` has {len(msg.uav_x)} UAVs, scenario has {self.n_uav}")
+        ids = np.asarray(msg.hotspot_id, np.int64)
+        if ids.size and ids.max() >= self.n_hotspots:
+            raise ViewError(f"{msg.SCHEMA}: field `$.hotspot_id` holds {ids.max()}, capacity is {self.n_hotspots}")
+        uf, ui = self.uf[0], self.ui[0]
+        uf[:, C.UX], uf[:, C.UY] = msg.uav_x, msg.uav_y
+        uf[:, C.FUEL], uf[:, C.WATER] = msg.uav_fuel, msg.uav_water
+        ui[:, C.TASK], ui[:, C.TARGET], ui[:, C.DONE] = msg.uav_task, msg.uav_target, msg.uav_done
+        ui[:, C.FAILED], ui[:, C.AT_BASE] = msg.uav_failed, msg.uav_at_base
+        ui[:, C.AT_SOURCE], ui[:, C.AT_HOT] = msg.uav_at_source, msg.uav_at_hotspot
+        ui[:, C.STATUS] = msg.uav_status
+        ui[:, C.UAV_DROPS] = msg.uav_drops
+        hf, hi = self.hf[0], self.hi[0]
+        hi[:, C.PRESENT] = 0
+        hi[ids, C.PRESENT] = 1
+        hf[ids, C.HX], hf[ids, C.HY] = msg.hotspot_x, msg.hotspot_y
+        hf[ids, C.INTENSITY] = msg.hotspot_intensity
+        hi[ids, C.PRIORITY], hi[ids, C.APPEAR_STEP] = msg.hotspot_priority, msg.hotspot_appear_step
+        site = self.n_bases + self.n_sources + ids
+        new = site[~self.known[site]]
+        if new.size:
+            self.sites[0, new] = hf[new - self.n_bases - self.n_sources][:, [C.HX, C.HY]]
+            fresh = np.zeros_like(self.known)
+            fresh[new] = True
+            self.known[new] = True
+            self.fill_site_tables(0, self.known, fresh)
+        self.ei[0, C.T] = msg.step
+        self.ei[0, C.ENV_DONE] = int(msg.done)
+        self.step_seen = msg.step
