@@ -21,7 +21,7 @@ $(VENV)/.installed: pyproject.toml constraints.txt
 
 demo: $(VENV)/.installed
 	mkdir -p out
-	$(VENV)/bin/firefight sim --suite static --seed 0 --method reference \
+	$(VENV)/bin/firefight sim --suite static --seed 0 --method scripted \
 		--render out/demo_map.png --json out/demo_metrics.json
 
 test: $(VENV)/.installed

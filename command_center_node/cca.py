@@ -121,14 +121,17 @@ def decode(actions: np.ndarray, observation: CcaObservation, n_hotspots: int) ->
 
 def scripted_logits(obs: np.ndarray, mask: np.ndarray, caps, cycle: float = 1.0) -> np.ndarray:
     """Nearest base by flight time, with load balance: slot by slot (most urgent first), the base
-    minimising distance + cycle * (hotspots it already got + 1) / its UAVs, all in map sides
-    (a water-fire-water cycle is about one map side of flying), UAV counts read off the one-hots."""
+    minimising distance + cycle * (hotspots it already got + 1) / its working UAVs, all in map
+    sides (a water-fire-water cycle is about one map side of flying); UAVs are counted off the
+    one-hots and status codes, so a base whose UAVs have all failed gets nothing."""
     K, M, N = caps.hotspots, caps.bases, caps.uavs
     logits = np.full(mask.shape, -1e9, np.float32)
     for r in range(obs.shape[0]):
         m = mask[r].reshape(K, M)
         base = obs[r, 4 * K:4 * K + 3 * M].reshape(M, 3)
-        uavs = obs[r, 4 * K + 3 * M:4 * K + 3 * M + N * (M + 3)].reshape(N, M + 3)[:, :M].sum(axis=0)
+        per_uav = obs[r, 4 * K + 3 * M:4 * K + 3 * M + N * (M + 3)].reshape(N, M + 3)
+        working = per_uav[:, M + 2] * 8 < C.ST_FAILED - 0.5  # failed or in repair: not counted
+        uavs = (per_uav[:, :M] * working[:, None]).sum(axis=0)
         load = np.zeros(M)
         for s in range(K):
             if not m[s].any():

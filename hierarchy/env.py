@@ -261,7 +261,7 @@ class HierarchicalEnv:
     def _snapshot(self):
         sim = self.sim
         intensity = np.where(sim.hi[0, :, C.PRESENT] != 0, sim.hf[0, :, C.INTENSITY], 0.0)
-        return intensity, self._task_distance()
+        return intensity, self._task_distance(), self.tasks.copy()
 
     def _task_distance(self) -> np.ndarray:
         sim = self.sim
@@ -274,7 +274,7 @@ class HierarchicalEnv:
 
     def _rewards(self) -> None:
         sim, cfg, sc = self.sim, self.levels.rewards, self.scenario
-        before, dist_before = self._pre
+        before, dist_before, tasks_before = self._pre
         after = np.where(sim.hi[0, :, C.PRESENT] != 0, sim.hf[0, :, C.INTENSITY], 0.0)
         i_norm = self.levels.normalisation.intensity
         r_cca = CCA.reward(cfg.cca, float(after.sum()), float(sim.ef[0, C.INIT_I]), sc.time.dt_s,
@@ -292,8 +292,10 @@ class HierarchicalEnv:
         so, sof = sim.so[0], sim.sof[0]
         for i in range(self.n_uav):
             k = self.tasks[i]
-            progress = dist_before[i] - dist_after[i]
-            progress = 0.0 if not np.isfinite(progress) else float(progress)  # new or no task: no shaping
+            # potential-based: only the distance closed on an unchanged task (a new task, none, or
+            # a switch earns nothing, so flying away and back nets zero)
+            progress = dist_before[i] - dist_after[i] if tasks_before[i] == k else np.nan
+            progress = 0.0 if not np.isfinite(progress) else float(progress)
             dropped = so[i, C.SO_DROP_HOT]
             r_ua[i] = UA.reward(cfg.ua, drop_on_task=bool(dropped >= 0 and dropped == k and before[k] > sc.hotspots.safe_intensity),
                                 scooped=bool(so[i, C.SO_SCOOPED]), fuel_kg=float(sof[i, C.SOF_FUEL]),

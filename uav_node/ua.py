@@ -25,6 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
+from base_node.ba import hotspot_order  # the paper's slot order, shared by every level
 from sim_node import core as C
 
 MACROS = (C.GOTO_WATER, C.SCOOP, C.GOTO_HOTSPOT, C.DROP, C.RETURN)  # head index -> sim command
@@ -205,3 +206,72 @@ def reward(cfg, drop_on_task: bool, scooped: bool, fuel_kg: float, airborne: boo
         r += cfg.low_fuel
     r += cfg.progress_per_km * progress_km
     return r * cfg.scale
+
+
+@njit(cache=True)
+def flat_features(i, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot, side, i_norm,
+                  n_sources_obs, n_neigh, source_head, n_flat_hot, n_flat_src, hot_head, obs, mask,
+                  src_slot, hot_slot, glob_src_slot):
+    """Flat MAPPO UAV i (paper §5.3): the UA's 29 (its 'task' is its current hotspot target) +
+    `n_flat_hot` hotspot slots x 4 + `n_flat_src` source slots x 3. Mask: macro (5), then the
+    second head read as a source slot (`source_head`), then as a hotspot slot (`hot_head`)."""
+    b = 0
+    task = ui[b, i, C.TARGET] if ui[b, i, C.TASK] == C.GOTO_HOTSPOT else -1
+    d_ua = 3 + OWN + 4 * n_sources_obs + 3 * n_neigh
+    ua_mask = np.zeros(N_MACRO + source_head, np.bool_)
+    ua_features(i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot, side,
+                n_sources_obs, n_neigh, source_head, obs[:d_ua], ua_mask, src_slot)
+    obs[d_ua:] = 0.0
+    mask[:] = False
+    x = uf[b, i, C.UX]
+    y = uf[b, i, C.UY]
+    # global hotspots: active, by priority and intensity, then distance from this UAV
+    ids = np.empty(n_hot, np.int64)
+    pr = np.zeros(n_hot)
+    inten = np.zeros(n_hot)
+    dist = np.zeros(n_hot)
+    n = 0
+    for k in range(n_hot):
+        if hi[b, k, C.PRESENT] != 0 and hf[b, k, C.INTENSITY] > prm[C.P_I_SAFE]:
+            ids[n] = k
+            n += 1
+            pr[k] = hi[b, k, C.PRIORITY]
+            inten[k] = hf[b, k, C.INTENSITY]
+            dist[k] = math.hypot(hf[b, k, C.HX] - x, hf[b, k, C.HY] - y)
+    ids = ids[:n]
+    hotspot_order(ids, pr, inten, dist)
+    hot_slot[:] = -1
+    o = d_ua
+    for s in range(min(n, n_flat_hot)):
+        k = ids[s]
+        hot_slot[s] = k
+        obs[o + 4 * s + 0] = (hf[b, k, C.HX] - x) / side
+        obs[o + 4 * s + 1] = (hf[b, k, C.HY] - y) / side
+        obs[o + 4 * s + 2] = hf[b, k, C.INTENSITY] / i_norm
+        obs[o + 4 * s + 3] = hi[b, k, C.PRIORITY] / 10.0
+    o = d_ua + 4 * n_flat_hot
+    valid = np.ones(n_src, np.bool_)
+    _nearest(sf[b, :, 0], sf[b, :, 1], valid, x, y, glob_src_slot)
+    for s in range(n_flat_src):
+        k = glob_src_slot[s]
+        if k < 0:
+            continue
+        obs[o + 3 * s + 0] = (sf[b, k, 0] - x) / side
+        obs[o + 3 * s + 1] = (sf[b, k, 1] - y) / side
+        obs[o + 3 * s + 2] = sf[b, k, 2]
+    # masks from the simulator's own feasibility
+    for s in range(min(n_flat_src, source_head)):
+        k = glob_src_slot[s]
+        if k >= 0 and C.check_command(b, i, C.GOTO_WATER, k, prm, uf, ui, hf, hi, sf, ei, geo, tmp,
+                                      n_uav, n_src, n_hot)[0] == C.ACCEPTED:
+            mask[N_MACRO + s] = True
+            mask[0] = True
+    mask[1] = ua_mask[1]
+    for s in range(min(n, hot_head)):
+        if C.check_command(b, i, C.GOTO_HOTSPOT, hot_slot[s], prm, uf, ui, hf, hi, sf, ei, geo, tmp,
+                           n_uav, n_src, n_hot)[0] == C.ACCEPTED:
+            mask[N_MACRO + source_head + s] = True
+            mask[2] = True
+    mask[3] = ua_mask[3]
+    mask[4] = ua_mask[4]
+

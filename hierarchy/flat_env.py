@@ -1,0 +1,155 @@
+"""Flat MAPPO's view as a PettingZoo ParallelEnv (paper §5.3): ten UAV agents, no CCA or BAs.
+
+Each agent observes 84 floats (the UA's 29 + 10 global hotspot slots x 4 + 5 source slots x 3). The
+policy's two heads (macro-action 5, then a second index read as a source slot with goto_water and a
+hotspot slot with goto_hotspot) are exposed as one Discrete(13) action, so that the mask is exact
+(the second head's meaning depends on the first): 0-4 goto_water source slot s, 5 scoop, 6-10
+goto_hotspot hotspot slot h, 11 drop, 12 return (`joint_action`, `split_action`). The observation
+is a dict with that `action_mask` (PettingZoo's convention); an infeasible action is refused by the
+simulator and counted. Rewards are the UA's (paper §3.5), the task being the current hotspot target.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from hierarchy.config import load_levels
+from sim_node import core as C
+from sim_node.metrics import episode_metrics
+from sim_node.scenario import load_scenario
+from uav_node import ua as UA
+
+
+class FlatUavEnv(ParallelEnv):
+    metadata = {"name": "firefight_flat_uav_v0", "render_modes": []}
+
+    def __init__(self, suite: str = "static", scenario=None, levels=None):
+        self.scenario = scenario or load_scenario(suite)
+        self.levels = levels or load_levels()
+        self.caps = self.levels.capacities_for(self.scenario.name)
+        self.sim = C.FireFightSim(self.scenario, 1)
+        self.possible_agents = [f"uav_{i}" for i in range(self.scenario.n_uavs)]
+        self.agents: list[str] = []
+        caps = self.caps
+        self.n_src_head, self.n_hot_head = caps.ua_source_head, caps.flat_hotspot_head
+        self.n_actions = self.n_src_head + 1 + self.n_hot_head + 2
+        self._seed = 0
+
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent):
+        return spaces.Dict({
+            "observation": spaces.Box(-np.inf, np.inf, (self.caps.flat_obs,), np.float32),
+            "action_mask": spaces.MultiBinary(self.n_actions),
+        })
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent):
+        return spaces.Discrete(self.n_actions)
+
+    def joint_action(self, macro: int, second: int) -> int:
+        """(macro, second) of the two heads -> the Discrete action."""
+        offsets = (0, self.n_src_head, self.n_src_head + 1, self.n_src_head + 1 + self.n_hot_head,
+                   self.n_src_head + 2 + self.n_hot_head)
+        return offsets[macro] + (second if macro in (0, 2) else 0)
+
+    def split_action(self, action: int) -> tuple[int, int]:
+        """The Discrete action -> (macro, second)."""
+        a, ns, nh = int(action), self.n_src_head, self.n_hot_head
+        if a < ns:
+            return 0, a
+        if a == ns:
+            return 1, 0
+        if a < ns + 1 + nh:
+            return 2, a - ns - 1
+        return (3, 0) if a == ns + 1 + nh else (4, 0)
+
+    def reset(self, seed=None, options=None):
+        if seed is None:
+            seed = self._seed + 1  # a fresh instance; evaluation seeds are passed explicitly
+        self._seed = int(seed)
+        self.sim.reset([self._seed])
+        self.agents = list(self.possible_agents)
+        self._target_dist = np.full(self.scenario.n_uavs, np.nan)
+        obs = self._observe()
+        return obs, {a: {} for a in self.agents}
+
+    def _observe(self):
+        caps, sim, sc = self.caps, self.sim, self.scenario
+        tmp = np.zeros((sim.wp.shape[2], 2))
+        self.src_slot = np.zeros((sim.n_uav, caps.flat_sources), np.int64)
+        self.hot_slot = np.zeros((sim.n_uav, caps.flat_hotspots), np.int64)
+        out = {}
+        for i, agent in enumerate(self.possible_agents):
+            obs = np.zeros(caps.flat_obs)
+            mask = np.zeros(UA.N_MACRO + self.n_src_head + self.n_hot_head, np.bool_)
+            ua_src = np.zeros(caps.ua_sources, np.int64)
+            UA.flat_features(i, sim.params, sim.uf, sim.ui, sim.hf, sim.hi, sim.sf, sim.ei, sim.geo, tmp,
+                             sim.n_uav, sim.n_sources, sim.n_hotspots, sc.map.side_km,
+                             self.levels.normalisation.intensity, caps.ua_sources, caps.ua_neighbours,
+                             caps.ua_source_head, caps.flat_hotspots, caps.flat_sources,
+                             caps.flat_hotspot_head, obs, mask, ua_src, self.hot_slot[i], self.src_slot[i])
+            joint = np.zeros(self.n_actions, np.int8)  # heads' masks -> the Discrete action's mask
+            joint[:self.n_src_head] = mask[UA.N_MACRO:UA.N_MACRO + self.n_src_head]
+            joint[self.n_src_head] = mask[1]
+            joint[self.n_src_head + 1:self.n_src_head + 1 + self.n_hot_head] = mask[UA.N_MACRO + self.n_src_head:]
+            joint[-2], joint[-1] = mask[3], mask[4]
+            out[agent] = {"observation": obs.astype(np.float32), "action_mask": joint}
+        return out
+
+    def _command(self, i, action):
+        macro, second = self.split_action(action)
+        kind = UA.MACROS[macro]
+        if kind == C.GOTO_WATER:
+            target = int(self.src_slot[i, second]) if second < self.src_slot.shape[1] else -1
+        elif kind == C.GOTO_HOTSPOT:
+            target = int(self.hot_slot[i, second]) if second < self.caps.flat_hotspot_head else -1
+        else:
+            target = 0
+        return kind, target
+
+    def step(self, actions):
+        sim, sc, cfg = self.sim, self.scenario, self.levels.rewards.ua
+        cmd = sim.idle_commands()
+        for i, agent in enumerate(self.possible_agents):
+            if agent in actions:
+                cmd[0, i] = self._command(i, actions[agent])
+        before = self._target_distances()
+        intensity_before = sim.hf[0, :, C.INTENSITY].copy()
+        sim.step(cmd)
+        after = self._target_distances()
+        rewards = {}
+        so, sof = sim.so[0], sim.sof[0]
+        for i, agent in enumerate(self.possible_agents):
+            k = so[i, C.SO_DROP_HOT]
+            progress = before[i] - after[i]
+            rewards[agent] = UA.reward(
+                cfg, drop_on_task=bool(k >= 0 and intensity_before[k] > sc.hotspots.safe_intensity),
+                scooped=bool(so[i, C.SO_SCOOPED]), fuel_kg=float(sof[i, C.SOF_FUEL]),
+                airborne=bool(sof[i, C.SOF_DIST] > 0 or not sim.ui[0, i, C.AT_BASE]), dt_s=sc.time.dt_s,
+                low_fuel=bool(so[i, C.SO_LOW_FUEL]), nofly_entries=int(so[i, C.SO_NOFLY]),
+                progress_km=0.0 if not np.isfinite(progress) else float(progress))
+        done = bool(sim.done[0])
+        timed_out = bool(sim.ei[0, C.TIMED_OUT])
+        obs = self._observe()
+        terminations = {a: done and not timed_out for a in self.agents}
+        truncations = {a: timed_out for a in self.agents}
+        infos = {a: {"refused": C.REFUSAL_NAMES[so[i, C.SO_REFUSED]]} for i, a in enumerate(self.agents)}
+        if done:
+            for a in infos:
+                infos[a]["metrics"] = episode_metrics(sim, 0)
+            self.agents = []
+        return obs, rewards, terminations, truncations, infos
+
+    def _target_distances(self):
+        """Distance to the current hotspot target (nan without one): the progress potential."""
+        sim = self.sim
+        d = np.full(sim.n_uav, np.nan)
+        for i in range(sim.n_uav):
+            if sim.ui[0, i, C.TASK] == C.GOTO_HOTSPOT:
+                k = sim.ui[0, i, C.TARGET]
+                d[i] = np.hypot(sim.hf[0, k, C.HX] - sim.uf[0, i, C.UX], sim.hf[0, k, C.HY] - sim.uf[0, i, C.UY])
+        return d
