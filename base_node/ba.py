@@ -141,6 +141,16 @@ def ba_features(j, assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_uav, n_src, 
     return n_avail, n_pending
 
 
+@njit(cache=True)
+def ba_features_all(assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_bases, n_uav, n_src, n_hot, side,
+                    i_norm, t_frac, n_hot_obs, n_uav_obs, n_src_obs, obs, mask, uav_slot, hot_slot, counts):
+    """Every BA's observation in one call (the in-process runner; a base node calls ba_features)."""
+    for j in range(n_bases):
+        counts[j, 0], counts[j, 1] = ba_features(j, assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_uav,
+                                                 n_src, n_hot, side, i_norm, t_frac, n_hot_obs, n_uav_obs,
+                                                 n_src_obs, obs[j], mask[j], uav_slot[j], hot_slot[j])
+
+
 def scripted_logits(obs: np.ndarray, mask: np.ndarray, n_uav_obs: int) -> np.ndarray:
     """The available UAV that can drop soonest on the first pending hotspot (slot order puts the
     most urgent first): straight there if it carries water, else by way of the best lake."""

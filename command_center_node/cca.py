@@ -69,6 +69,28 @@ def cca_features(ent_x, ent_y, ent_i, ent_p, sites, n_bases, base_avail, uf, ui,
     obs[o + 3 * S] = t_frac
 
 
+@njit(cache=True)
+def cca_features_hotspots(hf, hi, i_safe, sites, n_bases, base_avail, uf, ui, sf, n_uav, n_src, side,
+                          i_norm, t_frac, K, M, N, S, obs, slot_ent):
+    """cca_features with every active hotspot its own entity (no clustering); slot_ent holds
+    hotspot ids."""
+    n_hot = hf.shape[1]
+    ids = np.empty(n_hot, np.int64)
+    n = 0
+    for k in range(n_hot):
+        if hi[0, k, C.PRESENT] != 0 and hf[0, k, C.INTENSITY] > i_safe:
+            ids[n] = k
+            n += 1
+    ids = ids[:n]
+    cca_features(hf[0, ids, C.HX], hf[0, ids, C.HY], hf[0, ids, C.INTENSITY],
+                 hi[0, ids, C.PRIORITY].astype(np.float64), sites, n_bases, base_avail, uf, ui, sf,
+                 n_uav, n_src, side, i_norm, t_frac, K, M, N, S, obs, slot_ent)
+    for s in range(K):
+        if slot_ent[s] >= 0:
+            slot_ent[s] = ids[slot_ent[s]]
+    return n
+
+
 @dataclass
 class CcaObservation:
     obs: np.ndarray          # (D,)
@@ -81,33 +103,31 @@ def observe(view: C.FireFightSim, caps, i_norm: float, base_avail: np.ndarray, t
     """The CCA's observation of a batch-of-1 world (a WorldView, or the simulator itself)."""
     sc = view.scenario
     K, M, N, S = caps.hotspots, caps.bases, caps.uavs, caps.sources
-    hf, hi = view.hf[0], view.hi[0]
-    active = np.flatnonzero((hi[:, C.PRESENT] != 0) & (hf[:, C.INTENSITY] > sc.hotspots.safe_intensity))
-    members: list = [[int(k)] for k in active]
-    ex, ey = hf[active, C.HX], hf[active, C.HY]
-    ei_, ep = hf[active, C.INTENSITY], hi[active, C.PRIORITY].astype(np.float64)
-    if active.size > K:
-        pts = np.stack([ex, ey], axis=1)
+    safe, side = sc.hotspots.safe_intensity, sc.map.side_km
+    obs = np.zeros(caps.cca_obs)
+    slot_ent = np.zeros(K, np.int64)
+    n_active = cca_features_hotspots(view.hf, view.hi, safe, view.sites, view.n_bases, base_avail,
+                                     view.uf, view.ui, view.sf, view.n_uav, view.n_sources, side,
+                                     i_norm, t_frac, K, M, N, S, obs, slot_ent)
+    if n_active <= K:
+        slots = [[int(k)] if k >= 0 else [] for k in slot_ent]
+    else:  # more active hotspots than slots: K-means into K groups, one slot each
+        hf, hi = view.hf[0], view.hi[0]
+        active = np.flatnonzero((hi[:, C.PRESENT] != 0) & (hf[:, C.INTENSITY] > safe))
+        pts = hf[active][:, [C.HX, C.HY]]
         _, label = kmeans2(pts, K, seed=np.random.default_rng(cluster_seed), minit="++")
-        groups = [np.flatnonzero(label == c) for c in range(K)]
-        groups = [g for g in groups if g.size]
+        groups = [g for g in (np.flatnonzero(label == c) for c in range(K)) if g.size]
         members = [active[g].tolist() for g in groups]
         ex = np.array([pts[g, 0].mean() for g in groups])
         ey = np.array([pts[g, 1].mean() for g in groups])
         ei_ = np.array([hf[active[g], C.INTENSITY].sum() for g in groups])
         ep = np.array([hi[active[g], C.PRIORITY].max() for g in groups], np.float64)
-    obs = np.zeros(caps.cca_obs, np.float32)
-    obs64 = np.zeros(caps.cca_obs)
-    slot_ent = np.zeros(K, np.int64)
-    cca_features(np.ascontiguousarray(ex), np.ascontiguousarray(ey), np.ascontiguousarray(ei_),
-                 np.ascontiguousarray(ep), view.sites, view.n_bases, base_avail, view.uf, view.ui,
-                 view.sf, view.n_uav, view.n_sources, sc.map.side_km, i_norm, t_frac, K, M, N, S,
-                 obs64, slot_ent)
-    obs[:] = obs64
+        cca_features(ex, ey, ei_, ep, view.sites, view.n_bases, base_avail, view.uf, view.ui, view.sf,
+                     view.n_uav, view.n_sources, side, i_norm, t_frac, K, M, N, S, obs, slot_ent)
+        slots = [members[e] if e >= 0 else [] for e in slot_ent]
     mask = np.zeros((K, M), bool)
     mask[slot_ent >= 0, : view.n_bases] = True
-    slots = [members[e] if e >= 0 else [] for e in slot_ent]
-    return CcaObservation(obs, mask.reshape(-1), slots)
+    return CcaObservation(obs.astype(np.float32), mask.reshape(-1), slots)
 
 
 def decode(actions: np.ndarray, observation: CcaObservation, n_hotspots: int) -> np.ndarray:

@@ -169,21 +169,20 @@ class HierarchicalEnv:
                 view.ui[0, i, C.TASK] == C.GOTO_HOTSPOT and view.ui[0, i, C.TARGET] == k)
             if out or dropped or moved or view.ui[0, i, C.FAILED]:
                 self.tasks[i] = -1
-        self.ba_slots = {}
-        turns = []
-        for j in range(self.n_bases):
-            obs = np.zeros(caps.ba_obs)
-            mask = np.zeros(caps.ba_heads, np.bool_)
-            uav_slot = np.zeros(caps.ba_uavs, np.int64)
-            hot_slot = np.zeros(caps.ba_hotspots, np.int64)
-            n_avail, n_pending = BA.ba_features(
-                j, self.assigned, self.tasks, view.params, view.uf, view.ui, view.hf, view.hi, view.sf,
-                view.geo, view.n_uav, view.n_sources, view.n_hotspots, sc.map.side_km,
-                self.levels.normalisation.intensity, self.t / sc.step_limit, caps.ba_hotspots,
-                caps.ba_uavs, caps.ba_sources, obs, mask, uav_slot, hot_slot)
-            self.ba_slots[j] = (uav_slot, hot_slot, n_avail, n_pending)
-            turns.append(Turn("ba", j, obs.astype(np.float32), mask, not mask.any()))
-        return turns
+        M = self.n_bases
+        obs = np.zeros((M, caps.ba_obs))
+        mask = np.zeros((M, caps.ba_heads), np.bool_)
+        uav_slot = np.zeros((M, caps.ba_uavs), np.int64)
+        hot_slot = np.zeros((M, caps.ba_hotspots), np.int64)
+        counts = np.zeros((M, 2), np.int64)
+        BA.ba_features_all(self.assigned, self.tasks, view.params, view.uf, view.ui, view.hf, view.hi,
+                           view.sf, view.geo, M, view.n_uav, view.n_sources, view.n_hotspots,
+                           sc.map.side_km, self.levels.normalisation.intensity, self.t / sc.step_limit,
+                           caps.ba_hotspots, caps.ba_uavs, caps.ba_sources, obs, mask, uav_slot,
+                           hot_slot, counts)
+        self.ba_slots = {j: (uav_slot[j], hot_slot[j], counts[j, 0], counts[j, 1]) for j in range(M)}
+        obs = obs.astype(np.float32)
+        return [Turn("ba", j, obs[j], mask[j], not mask[j].any()) for j in range(M)]
 
     def _act_ba(self, actions: dict) -> None:
         if not self.deciding["ba"]:

@@ -197,6 +197,16 @@ def _claims(b, k, skip, ui, n_uav):
 
 
 @njit(cache=True)
+def interruptible(b, i, prm, ui, hf):
+    """May UAV i's current macro-action be replaced? Yes when none is running. A running one runs
+    to completion (the sortie fuel rule guarantees it can), unless it can no longer achieve
+    anything: a flight to a hotspot that has gone out."""
+    if ui[b, i, TASK] < 0 or ui[b, i, DONE] != 0:
+        return True
+    return ui[b, i, TASK] == GOTO_HOTSPOT and hf[b, ui[b, i, TARGET], INTENSITY] <= prm[P_I_SAFE]
+
+
+@njit(cache=True)
 def check_command(b, i, kind, target, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot):
     """Would UAV i accept command (kind, target) now? Reads the state, changes nothing.
 
@@ -215,10 +225,7 @@ def check_command(b, i, kind, target, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_u
         if kind == ui[b, i, TASK] and (kind == SCOOP or kind == DROP or kind == RETURN
                                        or target == ui[b, i, TARGET]):
             return ACCEPTED, False, target, 0  # choosing the running macro-action continues it
-        # a macro-action runs to completion (the sortie fuel rule guarantees it can), unless it
-        # can no longer achieve anything: a flight to a hotspot that has gone out
-        k = ui[b, i, TARGET]
-        if not (ui[b, i, TASK] == GOTO_HOTSPOT and hf[b, k, INTENSITY] <= prm[P_I_SAFE]):
+        if not interruptible(b, i, prm, ui, hf):
             return R_BUSY, False, target, 0
     home = ui[b, i, HOME]
     n_bases = ei[b, N_BASES]

@@ -29,6 +29,7 @@ from base_node.ba import hotspot_order  # the paper's slot order, shared by ever
 from sim_node import core as C
 
 MACROS = (C.GOTO_WATER, C.SCOOP, C.GOTO_HOTSPOT, C.DROP, C.RETURN)  # head index -> sim command
+MACRO_HEAD = np.array([MACROS.index(k) for k in range(5)])          # sim command -> head index
 N_MACRO = 5
 OWN = 8
 
@@ -105,6 +106,19 @@ def ua_features(i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_
         obs[o + 3 * s + 1] = (uf[b, j, C.UY] - y) / side
         obs[o + 3 * s + 2] = ui[b, j, C.STATUS] / 8.0
     # masks: exactly what the simulator would accept now
+    if ui[b, i, C.FAILED] == 0 and not C.interruptible(b, i, prm, ui, hf):
+        # busy: only continuing the running macro-action is accepted (check_command's own rule)
+        running = ui[b, i, C.TASK]
+        if running == C.GOTO_WATER:
+            for s in range(n_sources_obs):
+                if src_slot[s] == ui[b, i, C.TARGET]:
+                    mask[N_MACRO + s] = True
+                    mask[0] = True
+        elif running == C.GOTO_HOTSPOT:
+            mask[2] = task == ui[b, i, C.TARGET]
+        else:
+            mask[MACRO_HEAD[running]] = True
+        return
     for s in range(n_sources_obs):
         k = src_slot[s]
         if k >= 0 and C.check_command(b, i, C.GOTO_WATER, k, prm, uf, ui, hf, hi, sf, ei, geo, tmp,
