@@ -65,7 +65,7 @@ def main():
         verdict = "meets" if r["step_rate"] >= goal else "MISSES"
         print(f"  {name:>9}: {r['step_rate']:>10,.0f} env-steps/s sim only ({verdict} goal {goal:,}); "
               f"{r['with_policy']:>9,.0f} with the reference policy; reset {r['reset_ms']:.1f} ms/env; "
-              f"{r['env_steps']} env-steps, UAVs airborne {100 * r['airborne']:.0f}% of UAV-steps")
+              f"{r['env_steps']} env-steps, UAVs airborne {100 * r['airborne']:.1f}% of UAV-steps")
     print(f"  batched / single: {batched['step_rate'] / single['step_rate']:.2f}x")
 
 

@@ -214,3 +214,29 @@ def test_flat_env_passes_the_pettingzoo_parallel_api_test():
     assert o["observation"].shape == (84,) and o["action_mask"].shape == (13,)
     assert env.split_action(env.joint_action(2, 4)) == (2, 4)
     assert env.split_action(env.joint_action(0, 1)) == (0, 1)
+
+
+def test_joint_log_probability_sums_the_applicable_heads():
+    from hierarchy.env import Turn
+    from hierarchy.runner import select
+    caps = load_levels().capacities
+    logits = np.log(np.array([0.5, 0.25, 0.25, 0, 0, 0.6, 0.4, 0, 0, 0], float) + 1e-300)
+    mask = np.array([1, 1, 1, 0, 0, 1, 1, 0, 0, 0], bool)
+    ua = Turn("ua", 0, np.zeros(29, np.float32), mask, False)
+    rng = np.random.default_rng(0)
+    seen = set()
+    for _ in range(200):
+        (macro, src), logp = select(ua, logits, caps, rng)
+        seen.add(macro)
+        if macro == 0:  # goto_water: macro head + source head
+            assert logp == pytest.approx(np.log(0.5) + np.log([0.6, 0.4][src]))
+        else:  # any other macro: the source head does not apply
+            assert logp == pytest.approx(np.log(0.25))
+    assert seen == {0, 1, 2}
+    K, M = caps.hotspots, caps.bases
+    cmask = np.zeros((K, M), bool)
+    cmask[:2] = True  # two valid hotspot slots
+    cca = Turn("cca", 0, np.zeros(165, np.float32), cmask.reshape(-1), False)
+    action, logp = select(cca, np.zeros(K * M), caps, rng)
+    assert (action[2:] == -1).all() and logp == pytest.approx(2 * np.log(1 / 3))
+    assert select(Turn("ba", 0, np.zeros(78, np.float32), np.zeros(14, bool), True), np.zeros(14), caps, rng) == (None, 0.0)
