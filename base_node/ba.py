@@ -47,8 +47,10 @@ def hotspot_order(ids, priority, intensity, dist):
 
 @njit(cache=True)
 def ba_features(j, assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_uav, n_src, n_hot, side,
-                i_norm, t_frac, n_hot_obs, n_uav_obs, n_src_obs, obs, mask, uav_slot, hot_slot):
-    """BA j's observation into obs, mask into mask (N_j + K_j), slot -> UAV id / hotspot id.
+                i_norm, t_frac, n_hot_obs, n_uav_obs, n_src_obs, obs, mask, uav_slot, hot_slot,
+                pending):
+    """BA j's observation into obs, mask into mask (N_j + K_j), slot -> UAV id / hotspot id, and
+    which hotspot slots are pending (kept even when the action is null: they are reported).
 
     `assigned[k]` is the CCA's base for hotspot k (-1 none); `tasks[i]` the hotspot UAV i is tasked
     with (-1 none). Returns (available UAVs, pending hotspots)."""
@@ -57,6 +59,7 @@ def ba_features(j, assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_uav, n_src, 
     mask[:] = False
     uav_slot[:] = -1
     hot_slot[:] = -1
+    pending[:] = False
     sites = geo[6]
     bx = sites[b, j, 0]
     by = sites[b, j, 1]
@@ -91,6 +94,7 @@ def ba_features(j, assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_uav, n_src, 
         obs[4 * s + 3] = hi[b, k, C.PRIORITY] / 10.0
         if not tasked[k]:
             mask[n_uav_obs + s] = True
+            pending[s] = True
             n_pending += 1
     # the base's UAVs: available first, then fuel, then distance
     mine = np.empty(n_uav, np.int64)
@@ -143,12 +147,14 @@ def ba_features(j, assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_uav, n_src, 
 
 @njit(cache=True)
 def ba_features_all(assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_bases, n_uav, n_src, n_hot, side,
-                    i_norm, t_frac, n_hot_obs, n_uav_obs, n_src_obs, obs, mask, uav_slot, hot_slot, counts):
+                    i_norm, t_frac, n_hot_obs, n_uav_obs, n_src_obs, obs, mask, uav_slot, hot_slot, pending,
+                    counts):
     """Every BA's observation in one call (the in-process runner; a base node calls ba_features)."""
     for j in range(n_bases):
         counts[j, 0], counts[j, 1] = ba_features(j, assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_uav,
                                                  n_src, n_hot, side, i_norm, t_frac, n_hot_obs, n_uav_obs,
-                                                 n_src_obs, obs[j], mask[j], uav_slot[j], hot_slot[j])
+                                                 n_src_obs, obs[j], mask[j], uav_slot[j], hot_slot[j],
+                                                 pending[j])
 
 
 def scripted_logits(obs: np.ndarray, mask: np.ndarray, n_uav_obs: int) -> np.ndarray:

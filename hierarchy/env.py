@@ -88,6 +88,7 @@ class HierarchicalEnv:
         self.last_actions = {"cca": np.full(self.caps.hotspots, -1), "ba": {}, "ua": {}}
         self.rewards = {"cca": 0.0, "ba": np.zeros(self.n_bases), "ua": np.zeros(self.n_uav)}
         self.done = False
+        self.turns: dict = {}
         self.layout_msg = layout_message(self.sim, 0, self.outbox["sim"])
         self.view.load(self.layout_msg)
         self._begin_step()
@@ -119,24 +120,65 @@ class HierarchicalEnv:
     def t(self) -> int:
         return self.step_index
 
+    def _cluster_seed(self) -> int:
+        """k-means seed of this episode and step (the same in every process)."""
+        return int(np.random.SeedSequence([self.seed, self.t]).generate_state(1)[0])
+
     # ------------------------------------------------------------------ observe / act
     def observe(self, level: str) -> list[Turn]:
         if not self.deciding[level]:
+            self.turns[level] = {}
             return []
-        return getattr(self, f"_observe_{level}")()
+        turns = getattr(self, f"_observe_{level}")()
+        self.turns[level] = {t.agent: t for t in turns}
+        return turns
 
     def act(self, level: str, actions: dict) -> None:
+        """Apply the level's choices; every action must be allowed by its turn's mask."""
         if self.deciding[level]:
+            for agent, action in actions.items():
+                self._check(level, agent, action)
             self.log.decided[level] = sorted(actions)
             self.log.actions[level] = actions
         getattr(self, f"_act_{level}")(actions if self.deciding[level] else {})
+
+    def _check(self, level: str, agent: int, action) -> None:
+        turn = self.turns.get(level, {}).get(agent)
+        if turn is None:
+            raise ValueError(f"{level}_{agent}: not deciding at step {self.t}")
+        m = turn.mask
+        if action is None:
+            if not turn.null:
+                raise ValueError(f"{level}_{agent}: the null action is only for turns with nothing feasible")
+            return
+        if turn.null:
+            raise ValueError(f"{level}_{agent}: nothing is feasible, the action must be None")
+        if level == "cca":
+            a = np.asarray(action)
+            K, M = self.caps.hotspots, self.caps.bases
+            heads = m.reshape(K, M)
+            for s in range(K):
+                ok = (a[s] == -1) if not heads[s].any() else (0 <= a[s] < M and heads[s, a[s]])
+                if not ok:
+                    raise ValueError(f"cca: slot {s} -> base {a[s]} is masked out")
+        elif level == "ba":
+            u, h = action
+            n = self.caps.ba_uavs
+            if not (0 <= u < n and m[u] and 0 <= h < self.caps.ba_hotspots and m[n + h]):
+                raise ValueError(f"ba_{agent}: action (uav slot {u}, hotspot slot {h}) is masked out")
+        else:
+            macro, src = action
+            ok = 0 <= macro < UA.N_MACRO and m[macro] and (macro != 0 or (0 <= src < self.caps.ua_source_head
+                                                                          and m[UA.N_MACRO + src]))
+            if not ok:
+                raise ValueError(f"ua_{agent}: action (macro {macro}, source slot {src}) is masked out")
 
     # CCA ---------------------------------------------------------------
     def _observe_cca(self) -> list[Turn]:
         sc = self.scenario
         t_frac = self.t / sc.step_limit
         self.cca_slots = CCA.observe(self.view, self.caps, self.levels.normalisation.intensity,
-                                     self.base_avail, t_frac, cluster_seed=hash((self.seed, self.t)) & 0xFFFFFFFF)
+                                     self.base_avail, t_frac, cluster_seed=self._cluster_seed())
         mask = self.cca_slots.mask
         return [Turn("cca", 0, self.cca_slots.obs, mask, not mask.any())]
 
@@ -156,8 +198,8 @@ class HierarchicalEnv:
     def _observe_ba(self) -> list[Turn]:
         caps, sc = self.caps, self.scenario
         view = self.view
-        # a task is one sortie: it ends with the drop (the UAV is at its hotspot, empty), when the
-        # hotspot is out, or when the UAV has failed
+        # a task is one sortie: it ends with that UAV's drop (its drop count rose), when the
+        # hotspot is out, when the CCA moved the hotspot before the UAV set off, or on a failure
         for i in range(self.n_uav):
             k = self.tasks[i]
             if k < 0:
@@ -175,12 +217,14 @@ class HierarchicalEnv:
         uav_slot = np.zeros((M, caps.ba_uavs), np.int64)
         hot_slot = np.zeros((M, caps.ba_hotspots), np.int64)
         counts = np.zeros((M, 2), np.int64)
+        pending = np.zeros((M, caps.ba_hotspots), np.bool_)
         BA.ba_features_all(self.assigned, self.tasks, view.params, view.uf, view.ui, view.hf, view.hi,
                            view.sf, view.geo, M, view.n_uav, view.n_sources, view.n_hotspots,
                            sc.map.side_km, self.levels.normalisation.intensity, self.t / sc.step_limit,
                            caps.ba_hotspots, caps.ba_uavs, caps.ba_sources, obs, mask, uav_slot,
-                           hot_slot, counts)
-        self.ba_slots = {j: (uav_slot[j], hot_slot[j], counts[j, 0], counts[j, 1]) for j in range(M)}
+                           hot_slot, pending, counts)
+        self.ba_slots = {j: (uav_slot[j], hot_slot[j], counts[j, 0], counts[j, 1],
+                             hot_slot[j][pending[j]]) for j in range(M)}
         obs = obs.astype(np.float32)
         return [Turn("ba", j, obs[j], mask[j], not mask[j].any()) for j in range(M)]
 
@@ -189,7 +233,7 @@ class HierarchicalEnv:
             return
         caps = self.caps
         for j in range(self.n_bases):
-            uav_slot, hot_slot, n_avail, n_pending = self.ba_slots[j]
+            uav_slot, hot_slot, n_avail, n_pending, pending = self.ba_slots[j]
             a = actions.get(j)
             if a is not None:
                 u, h = int(a[0]), int(a[1])
@@ -202,18 +246,18 @@ class HierarchicalEnv:
                 self.log.messages.append(self.outbox[f"ba_{j}"].make(
                     BaTask, self.t, episode_id=self.view.episode_id, base=j, uav=int(i),
                     hotspot=int(self.tasks[i])))
-            pending_left = n_pending - (1 if a is not None else 0)
-            unserved = pending_left > 0 and (n_avail - (1 if a is not None else 0)) == 0
+            if a is not None:
+                pending = pending[pending != hot_slot[int(a[1])]]
+            unserved = pending.size > 0 and (n_avail - (1 if a is not None else 0)) == 0
             if self.t % self.levels.intervals.summary_steps == 0 or unserved:
-                self._summary(j, unserved, hot_slot)
+                self._summary(j, pending if unserved else pending[:0])
 
-    def _summary(self, j: int, unserved: bool, hot_slot: np.ndarray) -> None:
+    def _summary(self, j: int, unserved: np.ndarray) -> None:
         view = self.view
         mine = np.flatnonzero(self.sim.home == j)
         failed = int(view.ui[0, mine, C.FAILED].sum())
         available = int(((view.ui[0, mine, C.FAILED] == 0) & (self.tasks[mine] < 0)).sum())
-        tasked = set(self.tasks[mine].tolist())
-        waiting = [int(k) for k in hot_slot if k >= 0 and k not in tasked] if unserved else []
+        waiting = [int(k) for k in unserved]
         self.base_avail[j] = available / max(1, len(mine))
         self.log.messages.append(self.outbox[f"ba_{j}"].make(
             BaSummary, self.t, episode_id=view.episode_id, base=j, uavs=len(mine), available=available,
@@ -311,7 +355,7 @@ class HierarchicalEnv:
         caps = self.caps
         sc = self.scenario
         truth = CCA.observe(self.sim, caps, self.levels.normalisation.intensity, self._true_avail(),
-                            self.t / sc.step_limit, cluster_seed=hash((self.seed, self.t)) & 0xFFFFFFFF)
+                            self.t / sc.step_limit, cluster_seed=self._cluster_seed())
         out = [truth.obs]
         cca = np.zeros((caps.hotspots, caps.bases), np.float32)
         for s, m in enumerate(self.last_actions["cca"]):

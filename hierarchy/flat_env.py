@@ -24,6 +24,9 @@ from sim_node.scenario import load_scenario
 from uav_node import ua as UA
 
 
+TRAINING_SEED_BASE = 10**9  # SPEC §1: evaluation uses 0..N-1, validation 10000-10099
+
+
 class FlatUavEnv(ParallelEnv):
     metadata = {"name": "firefight_flat_uav_v0", "render_modes": []}
 
@@ -68,8 +71,8 @@ class FlatUavEnv(ParallelEnv):
         return (3, 0) if a == ns + 1 + nh else (4, 0)
 
     def reset(self, seed=None, options=None):
-        if seed is None:
-            seed = self._seed + 1  # a fresh instance; evaluation seeds are passed explicitly
+        if seed is None:  # a fresh training instance: seeds >= 10^9 never meet evaluation seeds
+            seed = max(self._seed + 1, TRAINING_SEED_BASE)
         self._seed = int(seed)
         self.sim.reset([self._seed])
         self.agents = list(self.possible_agents)
@@ -117,15 +120,16 @@ class FlatUavEnv(ParallelEnv):
         for i, agent in enumerate(self.possible_agents):
             if agent in actions:
                 cmd[0, i] = self._command(i, actions[agent])
-        before = self._target_distances()
+        before, targets_before = self._target_distances()
         intensity_before = sim.hf[0, :, C.INTENSITY].copy()
         sim.step(cmd)
-        after = self._target_distances()
+        after, targets_after = self._target_distances()
         rewards = {}
         so, sof = sim.so[0], sim.sof[0]
         for i, agent in enumerate(self.possible_agents):
             k = so[i, C.SO_DROP_HOT]
-            progress = before[i] - after[i]
+            # potential difference on an unchanged target only (a redirect earns nothing)
+            progress = before[i] - after[i] if targets_before[i] == targets_after[i] else np.nan
             rewards[agent] = UA.reward(
                 cfg, drop_on_task=bool(k >= 0 and intensity_before[k] > sc.hotspots.safe_intensity),
                 scooped=bool(so[i, C.SO_SCOOPED]), fuel_kg=float(sof[i, C.SOF_FUEL]),
@@ -148,8 +152,9 @@ class FlatUavEnv(ParallelEnv):
         """Distance to the current hotspot target (nan without one): the progress potential."""
         sim = self.sim
         d = np.full(sim.n_uav, np.nan)
+        target = np.full(sim.n_uav, -1)
         for i in range(sim.n_uav):
             if sim.ui[0, i, C.TASK] == C.GOTO_HOTSPOT:
-                k = sim.ui[0, i, C.TARGET]
+                k = target[i] = sim.ui[0, i, C.TARGET]
                 d[i] = np.hypot(sim.hf[0, k, C.HX] - sim.uf[0, i, C.UX], sim.hf[0, k, C.HY] - sim.uf[0, i, C.UY])
-        return d
+        return d, target

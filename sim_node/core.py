@@ -481,6 +481,7 @@ def step_kernel(commands, prm, uf, ui, hf, hi, sf, ef, ei, refusals, so, sof, ge
                     ui[b, i, FAILED] = 1
                     if ui[b, i, AT_BASE] != 0:  # fault found on the ground: repair starts now
                         ui[b, i, TASK] = RETURN
+                        ui[b, i, TARGET] = ui[b, i, HOME]
                         ui[b, i, DONE] = 1
                         ui[b, i, REPAIR_LEFT] = int(prm[P_REPAIR_STEPS])
                     elif not (ui[b, i, TASK] == RETURN and ui[b, i, DONE] == 0):
@@ -500,10 +501,10 @@ def step_kernel(commands, prm, uf, ui, hf, hi, sf, ef, ei, refusals, so, sof, ge
         for i in range(n_uav):
             if ui[b, i, FAILED] != 0 and ui[b, i, AT_BASE] != 0 and ui[b, i, TASK] == RETURN \
                     and ui[b, i, DONE] != 0:
-                ui[b, i, REPAIR_LEFT] -= 1
-                if ui[b, i, REPAIR_LEFT] <= 0:
+                if ui[b, i, REPAIR_LEFT] <= 0:  # repair_steps full steps on the ground: fixed
                     ui[b, i, FAILED] = 0
-                    ui[b, i, REPAIR_LEFT] = 0
+                else:
+                    ui[b, i, REPAIR_LEFT] -= 1
 
         # 5. events, accumulators, termination
         for i in range(n_uav):
@@ -698,6 +699,7 @@ class FireFightSim:
         self.ef[b, WIND], self.ef[b, WIND_DIR] = _wind(seed, 0, prm)
         self.ring_inc[b] = 0.0
         self.ring_agg[b] = 0.0
+        self.wp[b] = 0.0
         self.ring_agg[b, 0] = initial
         self.ei[b, N_ACTIVE] = int((lay.appear_step == 0).sum())
         self.so[b] = 0

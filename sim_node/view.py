@@ -67,6 +67,12 @@ class WorldView(C.FireFightSim):
 
     def load(self, msg: EpisodeLayout) -> None:
         sc = self.scenario
+        if msg.flight_mode not in ("planned", "direct"):
+            raise ViewError(f"{msg.SCHEMA}: field `$.flight_mode` is {msg.flight_mode!r}, expected 'planned' or 'direct'")
+        bad = [i for i, h in enumerate(msg.uav_home) if h >= len(msg.bases)]
+        if bad:
+            raise ViewError(f"{msg.SCHEMA}: field `$.uav_home[{bad[0]}]` is {msg.uav_home[bad[0]]}, "
+                            f"there are {len(msg.bases)} bases")
         if (len(msg.bases), len(msg.sources), len(msg.uav_home)) != (self.n_bases, self.n_sources, self.n_uav):
             raise ViewError(f"{msg.SCHEMA}: {len(msg.bases)} bases, {len(msg.sources)} sources, "
                             f"{len(msg.uav_home)} UAVs do not match scenario {sc.name!r}")
@@ -102,6 +108,9 @@ class WorldView(C.FireFightSim):
         ids = np.asarray(msg.hotspot_id, np.int64)
         if ids.size and ids.max() >= self.n_hotspots:
             raise ViewError(f"{msg.SCHEMA}: field `$.hotspot_id` holds {ids.max()}, capacity is {self.n_hotspots}")
+        if np.unique(ids).size != ids.size:
+            raise ViewError(f"{msg.SCHEMA}: field `$.hotspot_id` repeats an id")
+        self._check_indices(msg)
         uf, ui = self.uf[0], self.ui[0]
         uf[:, C.UX], uf[:, C.UY] = msg.uav_x, msg.uav_y
         uf[:, C.FUEL], uf[:, C.WATER] = msg.uav_fuel, msg.uav_water
@@ -127,3 +136,21 @@ class WorldView(C.FireFightSim):
         self.ei[0, C.T] = msg.step
         self.ei[0, C.ENV_DONE] = int(msg.done)
         self.step_seen = msg.step
+
+    def _check_indices(self, msg: WorldState) -> None:
+        """Indices the kernels will follow must point at something (numba does not bound-check)."""
+        present = set(msg.hotspot_id)
+        limits = (("uav_at_source", self.n_sources), ("uav_at_hotspot", self.n_hotspots))
+        for name, limit in limits:
+            for i, v in enumerate(getattr(msg, name)):
+                if v >= limit:
+                    raise ViewError(f"{msg.SCHEMA}: field `$.{name}[{i}]` is {v}, must be < {limit}")
+        for i, (task, target) in enumerate(zip(msg.uav_task, msg.uav_target)):
+            if task in (C.GOTO_HOTSPOT, C.DROP) and target not in present:
+                raise ViewError(f"{msg.SCHEMA}: field `$.uav_target[{i}]` is {target}, not a present hotspot")
+            if task in (C.GOTO_WATER, C.SCOOP) and not 0 <= target < self.n_sources:
+                raise ViewError(f"{msg.SCHEMA}: field `$.uav_target[{i}]` is {target}, not a source")
+            if task == C.RETURN and target != self.home[i]:
+                raise ViewError(f"{msg.SCHEMA}: field `$.uav_target[{i}]` is {target}, UAV {i}'s base is {self.home[i]}")
+        if msg.step < self.step_seen:
+            raise ViewError(f"{msg.SCHEMA}: field `$.step` went back from {self.step_seen} to {msg.step}")

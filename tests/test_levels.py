@@ -181,3 +181,43 @@ def test_capacities_must_fit(tmp_path):
     bad.write_text(open(load_levels.__defaults__[0]).read().replace("ba_uavs: 4", "ba_uavs: four"))
     with pytest.raises(LevelsError, match="capacities.ba_uavs"):
         load_levels(bad)
+
+
+def test_world_view_refuses_messages_that_do_not_fit():
+    import msgspec
+    from sim_node.view import ViewError, WorldView, layout_message, world_message
+    from firefight_msgs_json import Outbox
+    sc = load_scenario("static")
+    sim = C.FireFightSim(sc, 1)
+    sim.reset([1])
+    out = Outbox("sim", 1)
+    layout, world = layout_message(sim, 0, out), world_message(sim, 0, out)
+    view = WorldView(sc)
+    for change, field in ((dict(flight_mode="plannned"), "$.flight_mode"), (dict(uav_home=[5] * 10), "$.uav_home[0]")):
+        with pytest.raises(ViewError, match=__import__("re").escape(field)):
+            view.load(msgspec.structs.replace(layout, **change))
+    view.load(layout)
+    bad = [
+        (dict(hotspot_id=[0, 1, 2, 3, 4, 5, 6, 6]), "repeats"),
+        (dict(uav_at_source=[7] + [-1] * 9), "$.uav_at_source[0]"),
+        (dict(uav_task=[C.GOTO_HOTSPOT] + [-1] * 9, uav_target=[99] + [0] * 9), "$.uav_target[0]"),
+        (dict(episode_id="static/2"), "episode"),
+        (dict(uav_x=[0.0] * 9), "$.uav_x"),
+    ]
+    for change, text in bad:
+        with pytest.raises(ViewError, match=__import__("re").escape(text)):
+            view.update(msgspec.structs.replace(world, **change))
+    view.update(world)  # the good message still goes through after the refusals
+
+
+def test_env_refuses_masked_out_actions():
+    env = HierarchicalEnv(load_scenario("static"))
+    env.reset(0)
+    turns = env.observe("cca")
+    with pytest.raises(ValueError, match="cca: slot 0 -> base 7 is masked out"):
+        env.act("cca", {0: np.full(env.caps.hotspots, 7)})
+    action = np.where(turns[0].mask.reshape(env.caps.hotspots, -1).any(1), 1, -1)  # all to base 1
+    env.act("cca", {0: action})
+    env.observe("ba")
+    with pytest.raises(ValueError, match=r"ba_1: action \(uav slot 3, hotspot slot 0\) is masked out"):
+        env.act("ba", {1: (3, 0)})  # base 1 has 3 UAVs: slot 3 is padding

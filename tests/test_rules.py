@@ -268,7 +268,12 @@ def test_failed_uav_returns_and_is_repaired_after_landing(tmp_path):
     def first_failure(seed):
         return next(t for t in range(1, 10_000) if rng.uniform(seed, rng.STREAM_FAILURE, t, 0) < p_step)
 
-    seed = next(s for s in range(100) if 5 <= first_failure(s) < 90)  # fails on the way out
+    def second_failure(seed):
+        t0 = first_failure(seed)
+        return next(t for t in range(t0 + 1, 10_000) if rng.uniform(seed, rng.STREAM_FAILURE, t, 0) < p_step)
+
+    # fails on the way out, and not again before it is repaired
+    seed = next(s for s in range(500) if 5 <= first_failure(s) < 90 and second_failure(s) > 2 * first_failure(s) + 20)
     t_fail = first_failure(seed)
     lay = layout(sc, [[0, 0]], [[100 * STEP_KM, 0]], [[0, 100 * STEP_KM]], [3000.0])
     sim = sim_on(sc, lay, seed=seed)
@@ -286,7 +291,8 @@ def test_failed_uav_returns_and_is_repaired_after_landing(tmp_path):
     assert sim.ui[0, 0, C.STATUS] == C.ST_REPAIRING
     while sim.ui[0, 0, C.FAILED] == 1 and not sim.done[0]:
         assert list(step(sim, (C.GOTO_WATER, 0)))[0] in (C.R_REPAIRING, C.ACCEPTED)
-    assert sim.ei[0, C.T] - landed == 6 or sim.ei[0, C.FAILURES] > 1  # 1 min repair = 6 steps
+    assert sim.ei[0, C.FAILURES] == 1  # the seed was chosen so no second failure interferes
+    assert sim.ei[0, C.T] - landed == 6  # 1 min repair = 6 steps on the ground after landing
 
 
 def test_fuel_never_negative_and_reserve_on_every_landing_under_random_commands():

@@ -148,10 +148,14 @@ def ua_features_all(tasks, prm, uf, ui, hf, hi, sf, ei, geo, n_uav, n_src, n_hot
 
 def decode(macro: int, source_slot: int, task: int, src_slot: np.ndarray) -> tuple[int, int]:
     """Head choices -> the simulator command (kind, target). macro -1 is the null action."""
-    if macro < 0:
+    if macro == -1:
         return C.CONTINUE, 0
+    if not 0 <= macro < N_MACRO:
+        raise ValueError(f"UA action: macro-action {macro} is not one of 0..{N_MACRO - 1}")
     kind = MACROS[macro]
     if kind == C.GOTO_WATER:
+        if not 0 <= source_slot < len(src_slot) or src_slot[source_slot] < 0:
+            raise ValueError(f"UA action: source slot {source_slot} is not an observed source")
         return kind, int(src_slot[source_slot])
     if kind == C.GOTO_HOTSPOT:
         return kind, int(task)
@@ -197,6 +201,8 @@ def _scripted_one(o, m, n_src):
             cost = cost + np.hypot(tdx - src[:, 0], tdy - src[:, 1])
         cost[~src_ok] = np.inf
         return 0, int(np.argmin(cost))
+    if has_task and water > 0 and not m[2] and m[4]:
+        return 4, 0  # loaded but the task is out of reach (fuel): refuel at home, then go
     if at_source and water > 0 and m[0]:
         near = np.flatnonzero(np.isclose(np.hypot(src[:, 0], src[:, 1]), 0.0) & src_ok)
         if near.size:
