@@ -99,7 +99,7 @@ class CcaObservation:
 
 
 def observe(view: C.FireFightSim, caps, i_norm: float, base_avail: np.ndarray, t_frac: float,
-            cluster_seed: int) -> CcaObservation:
+            cluster_seed: tuple[int, ...]) -> CcaObservation:
     """The CCA's observation of a batch-of-1 world (a WorldView, or the simulator itself)."""
     sc = view.scenario
     K, M, N, S = caps.hotspots, caps.bases, caps.uavs, caps.sources
@@ -115,7 +115,7 @@ def observe(view: C.FireFightSim, caps, i_norm: float, base_avail: np.ndarray, t
         hf, hi = view.hf[0], view.hi[0]
         active = np.flatnonzero((hi[:, C.PRESENT] != 0) & (hf[:, C.INTENSITY] > safe))
         pts = hf[active][:, [C.HX, C.HY]]
-        _, label = kmeans2(pts, K, seed=np.random.default_rng(cluster_seed), minit="++")
+        _, label = kmeans2(pts, K, seed=np.random.default_rng(list(cluster_seed)), minit="++")
         groups = [g for g in (np.flatnonzero(label == c) for c in range(K)) if g.size]
         members = [active[g].tolist() for g in groups]
         ex = np.array([pts[g, 0].mean() for g in groups])

@@ -120,9 +120,9 @@ class HierarchicalEnv:
     def t(self) -> int:
         return self.step_index
 
-    def _cluster_seed(self) -> int:
+    def _cluster_seed(self) -> tuple[int, int]:
         """k-means seed of this episode and step (the same in every process)."""
-        return int(np.random.SeedSequence([self.seed, self.t]).generate_state(1)[0])
+        return (self.seed, self.t)
 
     # ------------------------------------------------------------------ observe / act
     def observe(self, level: str) -> list[Turn]:
@@ -226,7 +226,8 @@ class HierarchicalEnv:
         self.ba_slots = {j: (uav_slot[j], hot_slot[j], counts[j, 0], counts[j, 1],
                              hot_slot[j][pending[j]]) for j in range(M)}
         obs = obs.astype(np.float32)
-        return [Turn("ba", j, obs[j], mask[j], not mask[j].any()) for j in range(M)]
+        null = (~mask.any(axis=1)).tolist()
+        return [Turn("ba", j, obs[j], mask[j], null[j]) for j in range(M)]
 
     def _act_ba(self, actions: dict) -> None:
         if not self.deciding["ba"]:
@@ -276,7 +277,8 @@ class HierarchicalEnv:
                            caps.ua_sources, caps.ua_neighbours, caps.ua_source_head, obs, mask,
                            self.src_slot)
         obs = obs.astype(np.float32)
-        return [Turn("ua", i, obs[i], mask[i], not mask[i, :UA.N_MACRO].any()) for i in range(n)]
+        null = (~mask[:, :UA.N_MACRO].any(axis=1)).tolist()  # one call, not one per UAV
+        return [Turn("ua", i, obs[i], mask[i], null[i]) for i in range(n)]
 
     def _act_ua(self, actions: dict) -> None:
         cmd = self.sim.idle_commands()

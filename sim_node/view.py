@@ -10,6 +10,7 @@ view as they appear in world states; nothing about future arrivals is sent.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from firefight_msgs_json import EpisodeLayout, Outbox, WorldState
 from sim_node import core as C
@@ -101,22 +102,30 @@ class WorldView(C.FireFightSim):
         self.step_seen = -1
 
     def update(self, msg: WorldState) -> None:
+        """Fill the view from a world state; a message that does not fit raises ViewError naming
+        the field and leaves the view as it was."""
         if msg.episode_id != self.episode_id:
             raise ViewError(f"{msg.SCHEMA}: episode {msg.episode_id!r}, but the layout was for {self.episode_id!r}")
         if len(msg.uav_x) != self.n_uav:
             raise ViewError(f"{msg.SCHEMA}: field `$.uav_x` has {len(msg.uav_x)} UAVs, scenario has {self.n_uav}")
+        if msg.step < self.step_seen:
+            raise ViewError(f"{msg.SCHEMA}: field `$.step` went back from {self.step_seen} to {msg.step}")
         ids = np.asarray(msg.hotspot_id, np.int64)
-        if ids.size and ids.max() >= self.n_hotspots:
-            raise ViewError(f"{msg.SCHEMA}: field `$.hotspot_id` holds {ids.max()}, capacity is {self.n_hotspots}")
-        if np.unique(ids).size != ids.size:
-            raise ViewError(f"{msg.SCHEMA}: field `$.hotspot_id` repeats an id")
-        self._check_indices(msg)
+        task, target = np.asarray(msg.uav_task, np.int64), np.asarray(msg.uav_target, np.int64)
+        at_source, at_hot = np.asarray(msg.uav_at_source, np.int64), np.asarray(msg.uav_at_hotspot, np.int64)
+        field, i = _first_misfit(ids, task, target, at_source, at_hot, self.home, self.n_sources, self.n_hotspots)
+        if field >= 0:
+            name = _MISFIT_FIELDS[field]
+            value = (ids if field <= 1 else (target if field == 4 else (at_source if field == 2 else at_hot)))[i]
+            raise ViewError(f"{msg.SCHEMA}: field `$.{name}[{i}]` is {value}, which does not fit "
+                            f"(capacity {self.n_hotspots} hotspots, {self.n_sources} sources; ids unique; "
+                            f"a target matches its task)")
         uf, ui = self.uf[0], self.ui[0]
         uf[:, C.UX], uf[:, C.UY] = msg.uav_x, msg.uav_y
         uf[:, C.FUEL], uf[:, C.WATER] = msg.uav_fuel, msg.uav_water
-        ui[:, C.TASK], ui[:, C.TARGET], ui[:, C.DONE] = msg.uav_task, msg.uav_target, msg.uav_done
+        ui[:, C.TASK], ui[:, C.TARGET], ui[:, C.DONE] = task, target, msg.uav_done
         ui[:, C.FAILED], ui[:, C.AT_BASE] = msg.uav_failed, msg.uav_at_base
-        ui[:, C.AT_SOURCE], ui[:, C.AT_HOT] = msg.uav_at_source, msg.uav_at_hotspot
+        ui[:, C.AT_SOURCE], ui[:, C.AT_HOT] = at_source, at_hot
         ui[:, C.STATUS] = msg.uav_status
         ui[:, C.UAV_DROPS] = msg.uav_drops
         hf, hi = self.hf[0], self.hi[0]
@@ -137,20 +146,33 @@ class WorldView(C.FireFightSim):
         self.ei[0, C.ENV_DONE] = int(msg.done)
         self.step_seen = msg.step
 
-    def _check_indices(self, msg: WorldState) -> None:
-        """Indices the kernels will follow must point at something (numba does not bound-check)."""
-        present = set(msg.hotspot_id)
-        limits = (("uav_at_source", self.n_sources), ("uav_at_hotspot", self.n_hotspots))
-        for name, limit in limits:
-            for i, v in enumerate(getattr(msg, name)):
-                if v >= limit:
-                    raise ViewError(f"{msg.SCHEMA}: field `$.{name}[{i}]` is {v}, must be < {limit}")
-        for i, (task, target) in enumerate(zip(msg.uav_task, msg.uav_target)):
-            if task in (C.GOTO_HOTSPOT, C.DROP) and target not in present:
-                raise ViewError(f"{msg.SCHEMA}: field `$.uav_target[{i}]` is {target}, not a present hotspot")
-            if task in (C.GOTO_WATER, C.SCOOP) and not 0 <= target < self.n_sources:
-                raise ViewError(f"{msg.SCHEMA}: field `$.uav_target[{i}]` is {target}, not a source")
-            if task == C.RETURN and target != self.home[i]:
-                raise ViewError(f"{msg.SCHEMA}: field `$.uav_target[{i}]` is {target}, UAV {i}'s base is {self.home[i]}")
-        if msg.step < self.step_seen:
-            raise ViewError(f"{msg.SCHEMA}: field `$.step` went back from {self.step_seen} to {msg.step}")
+
+_MISFIT_FIELDS = ("hotspot_id", "hotspot_id", "uav_at_source", "uav_at_hotspot", "uav_target")
+
+
+@njit(cache=True)
+def _first_misfit(ids, task, target, at_source, at_hot, home, n_src, n_hot):
+    """(field code, index) of the first index the kernels could not follow, or (-1, -1).
+    Codes: 0 hotspot id out of range, 1 repeated, 2 at_source, 3 at_hotspot, 4 target."""
+    seen = np.zeros(n_hot, np.bool_)
+    for i in range(ids.shape[0]):
+        if ids[i] >= n_hot:
+            return 0, i
+        if seen[ids[i]]:
+            return 1, i
+        seen[ids[i]] = True
+    for i in range(task.shape[0]):
+        if at_source[i] >= n_src:
+            return 2, i
+        if at_hot[i] >= n_hot:
+            return 3, i
+        k = task[i]
+        if k == C.GOTO_HOTSPOT or k == C.DROP:
+            if target[i] < 0 or target[i] >= n_hot or not seen[target[i]]:
+                return 4, i
+        elif k == C.GOTO_WATER or k == C.SCOOP:
+            if target[i] < 0 or target[i] >= n_src:
+                return 4, i
+        elif k == C.RETURN and target[i] != home[i]:
+            return 4, i
+    return -1, -1

@@ -198,7 +198,7 @@ def test_world_view_refuses_messages_that_do_not_fit():
             view.load(msgspec.structs.replace(layout, **change))
     view.load(layout)
     bad = [
-        (dict(hotspot_id=[0, 1, 2, 3, 4, 5, 6, 6]), "repeats"),
+        (dict(hotspot_id=[0, 1, 2, 3, 4, 5, 6, 6]), "$.hotspot_id[7]"),
         (dict(uav_at_source=[7] + [-1] * 9), "$.uav_at_source[0]"),
         (dict(uav_task=[C.GOTO_HOTSPOT] + [-1] * 9, uav_target=[99] + [0] * 9), "$.uav_target[0]"),
         (dict(episode_id="static/2"), "episode"),

@@ -35,22 +35,27 @@ OWN = 8
 
 
 @njit(cache=True)
-def _nearest(xs, ys, valid, x, y, out_idx):
-    """Indices of the len(out_idx) nearest valid points (ties by index), -1 padded."""
+def _nearest(xs, ys, skip, x, y, out_idx):
+    """Indices of the len(out_idx) points nearest to (x, y), except `skip` (ties by index), -1
+    padded. Selection by repeated scans: out_idx holds at most a handful."""
     n = xs.shape[0]
-    taken = np.zeros(n, np.bool_)
     for s in range(out_idx.shape[0]):
         best = -1
         best_d = math.inf
         for k in range(n):
-            if valid[k] and not taken[k]:
-                d = (xs[k] - x) ** 2 + (ys[k] - y) ** 2
-                if d < best_d:
-                    best_d = d
-                    best = k
+            if k == skip:
+                continue
+            taken = False
+            for r in range(s):
+                if out_idx[r] == k:
+                    taken = True
+            if taken:
+                continue
+            d = (xs[k] - x) ** 2 + (ys[k] - y) ** 2
+            if d < best_d:
+                best_d = d
+                best = k
         out_idx[s] = best
-        if best >= 0:
-            taken[best] = True
 
 
 @njit(cache=True)
@@ -81,8 +86,7 @@ def ua_features(i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_
     obs[o + 7] = math.hypot(sites[b, home_site, 0] - x, sites[b, home_site, 1] - y) / side
     # sources, nearest first
     o = 3 + OWN
-    valid = np.ones(n_src, np.bool_)
-    _nearest(sf[b, :, 0], sf[b, :, 1], valid, x, y, src_slot)
+    _nearest(sf[b, :, 0], sf[b, :, 1], -1, x, y, src_slot)
     flying_to = ui[b, i, C.TARGET] if (ui[b, i, C.TASK] == C.GOTO_WATER and ui[b, i, C.DONE] == 0) else -1
     for s in range(n_sources_obs):
         k = src_slot[s]
@@ -94,10 +98,8 @@ def ua_features(i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_
         obs[o + 4 * s + 3] = 1.0 if k == flying_to else 0.0
     # neighbours, nearest first
     o = 3 + OWN + 4 * n_sources_obs
-    others = np.ones(n_uav, np.bool_)
-    others[i] = False
     near = np.empty(n_neigh, np.int64)
-    _nearest(uf[b, :, C.UX], uf[b, :, C.UY], others, x, y, near)
+    _nearest(uf[b, :, C.UX], uf[b, :, C.UY], i, x, y, near)
     for s in range(n_neigh):
         j = near[s]
         if j < 0:
@@ -270,8 +272,7 @@ def flat_features(i, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot,
         obs[o + 4 * s + 2] = hf[b, k, C.INTENSITY] / i_norm
         obs[o + 4 * s + 3] = hi[b, k, C.PRIORITY] / 10.0
     o = d_ua + 4 * n_flat_hot
-    valid = np.ones(n_src, np.bool_)
-    _nearest(sf[b, :, 0], sf[b, :, 1], valid, x, y, glob_src_slot)
+    _nearest(sf[b, :, 0], sf[b, :, 1], -1, x, y, glob_src_slot)
     for s in range(n_flat_src):
         k = glob_src_slot[s]
         if k < 0:
