@@ -14,7 +14,6 @@ import argparse
 import os
 import time
 
-import numpy as np
 
 from baselines.reference import ReferencePolicy
 from sim_node import core as C

@@ -232,7 +232,6 @@ class HierarchicalEnv:
     def _act_ba(self, actions: dict) -> None:
         if not self.deciding["ba"]:
             return
-        caps = self.caps
         for j in range(self.n_bases):
             uav_slot, hot_slot, n_avail, n_pending, pending = self.ba_slots[j]
             a = actions.get(j)

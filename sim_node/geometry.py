@@ -215,18 +215,24 @@ def shortest_path(ax, ay, bx, by, inflated, poly_n, n_poly, nodes, node_ok, n_no
                 best_j = j
     if best_i < 0:
         return INF, 0
+    k = _write_chain(nodes, nxt, best_i, best_j, out_wp)
+    out_wp[k, 0] = bx
+    out_wp[k, 1] = by
+    return best, k + 1
+
+
+@njit(cache=True)
+def _write_chain(nodes, nxt, first, last, out_wp):
+    """Write the graph nodes first -> ... -> last (following nxt) into out_wp; return the count."""
     k = 0
-    i = best_i
+    i = first
     while True:
         out_wp[k, 0] = nodes[i, 0]
         out_wp[k, 1] = nodes[i, 1]
         k += 1
-        if i == best_j:
-            break
-        i = nxt[i, best_j]
-    out_wp[k, 0] = bx
-    out_wp[k, 1] = by
-    return best, k + 1
+        if i == last:
+            return k
+        i = nxt[i, last]
 
 
 @njit(cache=True)
@@ -372,15 +378,7 @@ def site_path(a, c, sites, nodes, n_nodes, nxt, site_see, site_node, site_first,
             best_j = j
     if best_j < 0:
         return INF, 0
-    k = 0
-    i = site_first[a, best_j]
-    while True:
-        out_wp[k, 0] = nodes[i, 0]
-        out_wp[k, 1] = nodes[i, 1]
-        k += 1
-        if i == best_j:
-            break
-        i = nxt[i, best_j]
+    k = _write_chain(nodes, nxt, site_first[a, best_j], best_j, out_wp)
     out_wp[k, 0] = sites[c, 0]
     out_wp[k, 1] = sites[c, 1]
     return best, k + 1

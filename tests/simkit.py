@@ -74,3 +74,22 @@ def step(sim, *per_uav):
 
 
 STEP_KM = 500 * 10 / 3600  # benchmark cruise speed x dt
+
+
+def hierarchy_step(env, method, rngs=None):
+    """One step of the hierarchy, yielding (level, turns) before each level acts; greedy unless
+    per-level generators are given."""
+    from hierarchy.env import LEVELS
+    from hierarchy.runner import select
+    for level in LEVELS:
+        turns = env.observe(level)
+        yield level, turns
+        acts = {}
+        for t in turns:
+            if t.null:
+                acts[t.agent] = None
+                continue
+            logits, _ = method.policies[level](t.obs[None], t.mask[None], None)
+            rng = None if (rngs is None or method.greedy) else rngs[level]
+            acts[t.agent], _ = select(t, np.asarray(logits)[0], env.caps, rng)
+        env.act(level, acts)

@@ -1,7 +1,5 @@
 """E_t: each cause fires exactly once per occurrence (fuel and spread rate once per crossing)."""
 
-import numpy as np
-import pytest
 
 from sim_node import core as C
 from sim_node import rng

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from baselines.reference import ReferencePolicy
-from sim_node import core as C
 from sim_node import geometry
 from sim_node.episode import run_episode
 from sim_node.layout import build_airspace, sample_layout

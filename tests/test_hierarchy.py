@@ -10,11 +10,11 @@ import pytest
 from firefight.cli import main
 from firefight_msgs_json import BaSummary, BaTask, CcaAssignment
 from hierarchy.config import load_levels
-from hierarchy.env import LEVELS, HierarchicalEnv
+from hierarchy.env import HierarchicalEnv
 from hierarchy.runner import random_masked, run_hierarchy, scripted
 from sim_node import core as C
 from sim_node.scenario import load_scenario
-from simkit import layout, tiny
+from simkit import hierarchy_step, layout, tiny
 from test_levels import _turns
 
 
@@ -48,7 +48,7 @@ def test_last_command_stays_in_force_and_is_repeated_complete():
     env.reset(0)
     prev_assigned = None
     for _ in range(30):
-        for level, turns in _turns_once(env, method):
+        for level, turns in hierarchy_step(env, method):
             pass
         log = env.finished_log
         assignments = [m for m in log.messages if isinstance(m, CcaAssignment)]
@@ -62,25 +62,10 @@ def test_last_command_stays_in_force_and_is_repeated_complete():
             assert np.array_equal(env.assigned, prev_assigned)  # unchanged between decisions
         if log.step % 2 == 0:
             assert sorted(m.uav for m in tasks) == list(range(10))  # every UAV hears its task
-            assert all(m.hotspot == env.tasks[m.uav] or env.tasks[m.uav] != m.hotspot for m in tasks)
+            assert [m.hotspot for m in sorted(tasks, key=lambda m: m.uav)] == env.tasks.tolist()  # complete
         else:
             assert tasks == []
         prev_assigned = env.assigned.copy()
-
-
-def _turns_once(env, method):
-    from hierarchy.runner import select
-    for level in LEVELS:
-        turns = env.observe(level)
-        yield level, turns
-        acts = {}
-        for t in turns:
-            if t.null:
-                acts[t.agent] = None
-                continue
-            logits, _ = method.policies[level](t.obs[None], t.mask[None], None)
-            acts[t.agent], _ = select(t, np.asarray(logits)[0], env.caps, None)
-        env.act(level, acts)
 
 
 def test_base_without_a_feasible_uav_reports_and_the_cca_reassigns(tmp_path):
@@ -90,13 +75,13 @@ def test_base_without_a_feasible_uav_reports_and_the_cca_reassigns(tmp_path):
     method = scripted(env.caps)
     env.reset(0)
     for _ in range(2):
-        list(_turns_once(env, method))
+        list(hierarchy_step(env, method))
     assert set(env.assigned[:2]) == {0, 1}  # one hotspot each
     env.sim.ui[0, 0, C.FAILED] = 1  # base 0's only UAV fails on the ground (repair pending)
     env.sim.ui[0, 0, C.TASK], env.sim.ui[0, 0, C.DONE], env.sim.ui[0, 0, C.REPAIR_LEFT] = C.RETURN, 1, 999
     summaries = []
     for _ in range(12):
-        list(_turns_once(env, method))
+        list(hierarchy_step(env, method))
         summaries += [m for m in env.finished_log.messages if isinstance(m, BaSummary) and m.base == 0]
     assert any(m.unserved_hotspots or m.available == 0 for m in summaries)
     assert summaries[-1].failed == 1 and summaries[-1].available == 0
@@ -133,7 +118,7 @@ def test_progress_reward_cannot_be_farmed():
     while not env.done and env.t < 300:
         prev_tasks = env.tasks.copy()
         start = env._task_distance()
-        list(_turns_once(env, method))
+        list(hierarchy_step(env, method))
         total += env.rewards["ua"]
         same = (env.tasks == prev_tasks) & (env.tasks >= 0)
         end = env._task_distance()

@@ -5,9 +5,10 @@ import pytest
 
 from hierarchy.config import LevelsError, load_levels
 from hierarchy.env import LEVELS, HierarchicalEnv
-from hierarchy.runner import random_masked, scripted, select, _agent_rng
+from hierarchy.runner import random_masked, scripted, _agent_rng
 from sim_node import core as C
 from sim_node.scenario import load_scenario
+from simkit import hierarchy_step
 from uav_node import ua as UA
 
 
@@ -16,17 +17,7 @@ def _turns(env, method, seed, steps):
     env.reset(seed)
     rngs = {lv: _agent_rng(seed, lv, 0) for lv in LEVELS}
     while not env.done and env.t < steps:
-        for level in LEVELS:
-            turns = env.observe(level)
-            yield level, turns
-            acts = {}
-            for t in turns:
-                if t.null:
-                    acts[t.agent] = None
-                    continue
-                logits, _ = method.policies[level](t.obs[None], t.mask[None], None)
-                acts[t.agent], _ = select(t, np.asarray(logits)[0], env.caps, None if method.greedy else rngs[level])
-            env.act(level, acts)
+        yield from hierarchy_step(env, method, rngs)
 
 
 @pytest.mark.parametrize("suite, sizes", [
