@@ -11,6 +11,23 @@ from hierarchy.config import LevelsError
 from sim_node.scenario import SUITES, ScenarioError, load_scenario
 
 
+def _seed(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"a seed is a non-negative integer, got {value}")
+    return value
+
+
+def _steps(text: str) -> list[int]:
+    try:
+        steps = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected steps like 62,118, got {text!r}") from None
+    if any(s < 0 for s in steps):
+        raise argparse.ArgumentTypeError(f"steps are non-negative, got {text!r}")
+    return steps
+
+
 def _print_metrics(m: dict) -> None:
     width = max(len(k) for k in m)
     for k, v in m.items():
@@ -27,7 +44,7 @@ def cmd_sim(args) -> int:
     except UnknownMethod as e:
         print(f"firefight sim: {e}", file=sys.stderr)
         return 2
-    steps = [int(s) for s in args.render_steps.split(",")] if args.render_steps else []
+    steps = args.render_steps or []
     t0 = time.perf_counter()
     result = method.run(args.seed, trace=args.trace, record=bool(args.render))
     wall = time.perf_counter() - t0
@@ -94,12 +111,12 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("sim", help="run one seeded episode and print its metrics")
     p.add_argument("--suite", choices=SUITES, default="static")
     p.add_argument("--scenario", metavar="FILE", help="your own scenario YAML (may `extends:` a suite)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--method", default="reference")
     p.add_argument("--json", metavar="FILE", help="write the metrics as JSON")
     p.add_argument("--trace", metavar="FILE", help="write the per-step trajectory as JSON lines")
     p.add_argument("--render", metavar="PNG", help="draw the map at the end (and at --render-steps)")
-    p.add_argument("--render-steps", metavar="T1,T2", help="also draw the map after these steps")
+    p.add_argument("--render-steps", metavar="T1,T2", type=_steps, help="also draw the map after these steps")
     p.set_defaults(func=cmd_sim)
     p = sub.add_parser("diff", help="name the first step and field where two traces diverge")
     p.add_argument("a")

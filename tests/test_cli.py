@@ -47,3 +47,14 @@ def test_bad_scenario_file_is_a_clear_error(tmp_path, capsys):
 def test_unknown_method_is_a_clear_error(capsys):
     assert main(["sim", "--method", "nope"]) == 2
     assert "unknown method 'nope'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["sim", "--seed", "-3"], "a seed is a non-negative integer"),
+    (["sim", "--render-steps", "1,x"], "expected steps like 62,118"),
+    (["sim", "--suite", "static-2"], "invalid choice"),
+])
+def test_bad_arguments_are_clear_errors(argv, expected, capsys):
+    with pytest.raises(SystemExit) as err:
+        main(argv)
+    assert err.value.code == 2 and expected in capsys.readouterr().err
