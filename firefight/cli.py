@@ -63,6 +63,35 @@ def cmd_sim(args) -> int:
     return 0
 
 
+def cmd_eval(args) -> int:
+    from pathlib import Path
+
+    from evaluation.harness import evaluate, parse_seeds, write_rows
+    from evaluation.table import render_table
+    from firefight.methods import METHODS
+    try:
+        seeds = parse_seeds(args.runs, args.seeds, args.seeds_file)
+    except (ValueError, OSError) as e:
+        print(f"firefight eval: {e}", file=sys.stderr)
+        return 2
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    unknown = [m for m in methods if m.split("=", 1)[0] not in METHODS]
+    if unknown:
+        print(f"firefight eval: unknown method(s) {', '.join(unknown)}; known: {', '.join(METHODS)}", file=sys.stderr)
+        return 2
+    suite = None if args.scenario else args.suite
+    rows = evaluate(methods, seeds, suite=suite, scenario_path=args.scenario, workers=args.workers,
+                    progress=not args.quiet)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_rows(rows, out / "rows.csv")
+    title = f"{args.scenario or args.suite}: {', '.join(methods)}"
+    (out / "table.md").write_text(render_table(rows, title))
+    failed = sum(r["status"] != "ok" for r in rows)
+    print(f"firefight eval: {len(rows)} episodes ({failed} failed) -> {out / 'rows.csv'}, {out / 'table.md'}")
+    return 0
+
+
 def cmd_diff(args) -> int:
     from sim_node.tracediff import first_divergence
     found = first_divergence(args.a, args.b)
@@ -118,6 +147,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--render", metavar="PNG", help="draw the map at the end (and at --render-steps)")
     p.add_argument("--render-steps", metavar="T1,T2", type=_steps, help="also draw the map after these steps")
     p.set_defaults(func=cmd_sim)
+    p = sub.add_parser("eval", help="methods x suite x seeds in parallel: rows.csv and table.md")
+    p.add_argument("--suite", choices=SUITES, default="static")
+    p.add_argument("--scenario", metavar="FILE", help="your own scenario YAML instead of --suite")
+    p.add_argument("--methods", default="reference,scripted", help="comma-separated method names")
+    seeds = p.add_mutually_exclusive_group()
+    seeds.add_argument("--runs", type=int, help="seeds 0..N-1 (the evaluation seeds)")
+    seeds.add_argument("--seeds", help="e.g. 1000-1049 or 3,5,8")
+    seeds.add_argument("--seeds-file", metavar="F", help="one integer per line")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_eval)
     p = sub.add_parser("diff", help="name the first step and field where two traces diverge")
     p.add_argument("a")
     p.add_argument("b")

@@ -1,0 +1,1 @@
+"""Evaluation: methods x suite x seeds, the paper's tables and figures as commands."""
