@@ -39,6 +39,11 @@ def _reference(scenario):
     return SimPolicyMethod(scenario, ReferencePolicy())
 
 
+def _greedy(scenario):
+    from baselines.greedy import GreedyPolicy
+    return SimPolicyMethod(scenario, GreedyPolicy())
+
+
 def _scripted(scenario):
     from hierarchy.runner import scripted
     return HierarchyRun(scenario, scripted)
@@ -49,7 +54,7 @@ def _random(scenario):
     return HierarchyRun(scenario, random_masked)
 
 
-METHODS = {"reference": _reference, "scripted": _scripted, "random": _random}
+METHODS = {"reference": _reference, "greedy": _greedy, "scripted": _scripted, "random": _random}
 
 
 class UnknownMethod(ValueError):

@@ -1,0 +1,51 @@
+"""Greedy's assignment on a hand-built case, and its sorties."""
+
+import math
+
+
+from baselines.greedy import GreedyPolicy
+from sim_node import core as C
+from sim_node.scenario import load_scenario
+from simkit import layout, sim_on, tiny
+
+
+def test_greedy_choice_on_two_uavs_three_hotspots(tmp_path):
+    """Scores 0.7*I/I_max + 0.3*(1 - d/d_max), d to the nearest idle UAV, d_max = 100*sqrt(2):
+    H0 (4000 at 50,50): 0.7 + 0.3*(1 - 70.71/141.42) = 0.85
+    H1 (2000 at 10,0):  0.35 + 0.3*(1 - 10/141.42)   = 0.629
+    H2 (3000 at 90,0):  0.525 + 0.3*(1 - 10/141.42)  = 0.804
+    so H0 first (both UAVs 70.7 km away: the lower index, UAV 0), then H2 takes UAV 1; H1 waits."""
+    sc = tiny(tmp_path, n_uav=2, n_hot=3, uav={"per_base": [1, 1]})
+    lay = layout(sc, [[0, 0], [100, 0]], [[50, 10]], [[50, 50], [10, 0], [90, 0]], [4000.0, 2000.0, 3000.0])
+    sim = sim_on(sc, lay, flight_mode="direct")
+    g = GreedyPolicy()
+    cmd = g(sim)
+    assert g.assignment[0].tolist() == [0, 2]
+    s = 0.3 * (1 - 10 / (100 * math.sqrt(2)))
+    assert 0.85 > 0.525 + s > 0.35 + s
+    # both go for water first (empty tanks), to the nearest usable source
+    assert cmd[0].tolist() == [[C.GOTO_WATER, 0], [C.GOTO_WATER, 0]]
+
+
+def test_greedy_sortie_drops_and_frees_the_uav(tmp_path):
+    sc = tiny(tmp_path, n_hot=1)
+    lay = layout(sc, [[0, 0]], [[5, 0]], [[10, 0]], [3000.0])
+    sim = sim_on(sc, lay, flight_mode="direct")
+    g = GreedyPolicy()
+    drops_at = None
+    for t in range(40):
+        sim.step(g(sim))
+        if sim.so[0, 0, C.SO_DROP_HOT] == 0 and drops_at is None:
+            drops_at = t
+            assert g.assignment[0, 0] == -1  # free again after the drop
+    assert drops_at is not None and sim.refusals[0, 1:].sum() == 0
+    assert sim.ei[0, C.DROPS] >= 2  # reassigned at a later minute for the second drop
+
+
+def test_greedy_flies_direct_and_records_decision_times():
+    sc = load_scenario("static")
+    from firefight.methods import make_method
+    m = make_method("greedy", sc)
+    r = m.run(1).metrics
+    assert r["flight_mode"] == "direct" and r["drops"] > 0 and r["refused_commands"] == 0
+    assert len(m.policy.decision_times) >= r["steps"] // 6
