@@ -6,8 +6,9 @@ scores `0.7 * I_k / I_max + 0.3 * (1 - d_k / d_max)`, where I_max is the largest
 distance from the hotspot to its nearest idle UAV and d_max the map diagonal; in descending score,
 each hotspot takes its nearest idle UAV. Between decisions each assigned UAV runs its sortie: the
 nearest usable source from its position, scoop, fly to the hotspot, drop; then it is idle again.
-It returns to base when the next leg would break the fuel reserve (the simulator's own rule), and
-when it is still idle at a decision while airborne. Greedy has no path planner: it flies direct.
+It returns to base when the next leg would break the fuel reserve (the simulator's own rule); an
+idle UAV refills at the nearest usable source and waits there for the next minute. Greedy has no
+path planner: it flies direct.
 """
 
 from __future__ import annotations
@@ -92,11 +93,15 @@ class GreedyPolicy:
         if ui[i, C.FAILED] or (ui[i, C.TASK] >= 0 and not ui[i, C.DONE] and not C.interruptible(b, i, sim.params, sim.ui, sim.hf)):
             return C.CONTINUE, 0  # failed (flying home) or mid macro-action
         k = int(self.assignment[b, i])
-        if k < 0:
-            if not ui[i, C.AT_BASE] and t % self.decision_steps == 0:
-                return C.RETURN, 0  # still idle at a decision: go home
-            return C.CONTINUE, 0
         water = uf[i, C.WATER]
+        if k < 0:
+            if sim.ei[b, C.N_ACTIVE] == 0:
+                return (C.CONTINUE, 0) if ui[i, C.AT_BASE] else (C.RETURN, 0)  # nothing left: home
+            if ui[i, C.AT_BASE] or water >= sim.params[C.P_WATER_CAP]:
+                return C.CONTINUE, 0  # idle, ready: wait for the next minute's assignment
+            if ui[i, C.AT_SOURCE] >= 0:
+                return C.SCOOP, 0  # idle after a drop: refill at the nearest lake and wait there
+            return self._or_return(sim, b, i, C.GOTO_WATER, self.nearest_source(sim, b, i), tmp)
         if ui[i, C.AT_HOT] == k and water > 0:
             self.assignment[b, i] = -1  # the sortie ends with the drop
             return C.DROP, 0
@@ -119,5 +124,6 @@ class GreedyPolicy:
         if reason == C.ACCEPTED:
             return kind, target
         if reason == C.R_FUEL and not sim.ui[b, i, C.AT_BASE]:
+            self.assignment[b, i] = -1  # the hotspot goes back to the pool for the next minute
             return C.RETURN, 0  # the next leg would break the reserve: refuel first
         return C.CONTINUE, 0  # e.g. another UAV still holds the hotspot: wait

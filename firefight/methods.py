@@ -44,6 +44,11 @@ def _greedy(scenario):
     return SimPolicyMethod(scenario, GreedyPolicy())
 
 
+def _astar_greedy(scenario):
+    from baselines.astar_greedy import AStarGreedyPolicy
+    return SimPolicyMethod(scenario, AStarGreedyPolicy())
+
+
 def _scripted(scenario):
     from hierarchy.runner import scripted
     return HierarchyRun(scenario, scripted)
@@ -54,7 +59,8 @@ def _random(scenario):
     return HierarchyRun(scenario, random_masked)
 
 
-METHODS = {"reference": _reference, "greedy": _greedy, "scripted": _scripted, "random": _random}
+METHODS = {"reference": _reference, "greedy": _greedy, "astar_greedy": _astar_greedy,
+           "scripted": _scripted, "random": _random}
 
 
 class UnknownMethod(ValueError):

@@ -2,6 +2,8 @@
 
 import math
 
+import pytest
+
 
 from baselines.greedy import GreedyPolicy
 from sim_node import core as C
@@ -49,3 +51,32 @@ def test_greedy_flies_direct_and_records_decision_times():
     r = m.run(1).metrics
     assert r["flight_mode"] == "direct" and r["drops"] > 0 and r["refused_commands"] == 0
     assert len(m.policy.decision_times) >= r["steps"] // 6
+
+
+def test_astar_grid_path_is_optimal_and_avoids_nofly(tmp_path):
+    """8-connected grid distance around a wall: exact against a hand count, and the path never
+    enters a no-fly cell."""
+    import numpy as np
+
+    from baselines.astar_greedy import SIDE, AStarGreedyPolicy
+    wall = [[4.0, 2.0], [4.2, 2.0], [4.2, 8.0], [4.0, 8.0]]  # 200 m x 6 km wall at x = 4 km, CCW
+    sc = tiny(tmp_path, n_hot=1, map={"side_km": 10, "cell_m": 100, "reference_side_km": 100},
+              nofly={"zones": 1, "ravines": 0})
+    lay = layout(sc, [[0, 5]], [[1, 5]], [[8, 5]], [3000.0], polygons=[wall])
+    sim = sim_on(sc, lay)
+    p = AStarGreedyPolicy()
+    p(sim)  # prepares the cost grid and site maps
+    hot = sim.n_bases + sim.n_sources
+    raster = sim.raster[0]
+    assert raster[50, 40:42].all() and not raster[50, 39]  # the wall's cells (x 4.0-4.2 km)
+    path = p.grid_path(sim, 0, hot, 1.05, 5.05)  # from the source's cell to the hotspot's
+    assert not raster[path[:, 0], path[:, 1]].any()
+    steps = np.abs(np.diff(path, axis=0))
+    assert (steps.max(axis=1) == 1).all()  # 8-connected moves
+    # shortest 8-connected route from cell (50,10) to (50,80) past the wall (rows 20-79, cols 40-41):
+    # round its lower end through row 80 (30 rows down and 30 back up) against 70 columns: 60
+    # diagonal steps and 10 straight ones (the upper end, row 19, needs 62 rows: longer)
+    expected = (60 * 99 + 10 * 70) / SIDE * 0.1
+    assert p.grid_km(sim, 0, hot, 1.05, 5.05) == pytest.approx(expected, abs=1e-9)
+    diag = int((steps.sum(axis=1) == 2).sum())
+    assert (len(path) - 1, diag) == (70, 60)
