@@ -14,7 +14,8 @@ log-probability is the sum over the applicable heads (paper §4.1).
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import msgspec
@@ -22,6 +23,7 @@ import numpy as np
 
 from base_node import ba as BA
 from command_center_node import cca as CCA
+from firefight_msgs_json import WorldState
 from hierarchy.env import LEVELS, HierarchicalEnv, Turn
 from sim_node.episode import EpisodeResult, History, state_bytes
 from sim_node.metrics import episode_metrics
@@ -108,6 +110,8 @@ class HierarchyMethod:
     policies: dict
     greedy: bool = False
     flight_mode: str = "planned"
+    decision_times: list = field(default_factory=list)  # s per step: every level's decisions
+    replan_times: list = field(default_factory=list)    # s, steps whose world state had a new hotspot
 
 
 def scripted(caps) -> HierarchyMethod:
@@ -147,8 +151,12 @@ def run_hierarchy(env: HierarchicalEnv, method: HierarchyMethod, seed: int, *,
     out = open(trace, "w") if trace else None
     try:
         while not env.done:
+            spent = 0.0
+            arrival = any(m.hotspot_appear_step and m.step in m.hotspot_appear_step
+                          for m in env.log.messages if isinstance(m, WorldState))
             for level in LEVELS:
                 actions = {}
+                t0 = time.perf_counter()
                 for turn in env.observe(level):
                     if turn.null:
                         actions[turn.agent] = None
@@ -156,7 +164,11 @@ def run_hierarchy(env: HierarchicalEnv, method: HierarchyMethod, seed: int, *,
                     logits, states[level][turn.agent] = method.policies[level](
                         turn.obs[None], turn.mask[None], states[level][turn.agent])
                     actions[turn.agent], _ = select(turn, np.asarray(logits)[0], caps, rngs[level][turn.agent])
+                spent += time.perf_counter() - t0  # the decision only; act (and the sim) not timed
                 env.act(level, actions)
+            method.decision_times.append(spent)
+            if arrival:
+                method.replan_times.append(spent)
             log = env.finished_log
             digest.update(state_bytes(env.sim, 0))
             if history is not None:

@@ -1,0 +1,87 @@
+"""Single-decision latency per method and scale (paper Table 15 / Fig. 8) and replanning time
+after new-hotspot events (Fig. 6).
+
+    python bench/bench_latency.py [--seeds 3] [--out out/latency]
+
+Single-decision latency = mean per-step decision time x the method's decision interval (paper
+§5.6): Greedy and A*+Greedy decide every 6 steps (their `decide`, the minute's assignment and
+route planning, is timed; the per-step sortie state machine is the UAVs' own and is not);
+the hierarchy's levels decide every 1, 2 and 6 steps, so its interval is taken as 1 step and the
+per-step time is all levels' decisions (SPEC §4). A*+Greedy's distance maps of the fixed sites,
+built once per episode, are reported apart. Wall-clock times on a shared machine: compare rows
+measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from firefight.methods import make_method
+from sim_node.scenario import load_scenario
+
+PAPER_MS = {  # Table 15 as the text gives it (small -> large; medium not given)
+    "greedy": {"scale-small": 0.05, "scale-large": 0.12},
+    "astar_greedy": {"scale-small": 0.53, "scale-large": 47.75},
+    "scripted": {},
+}
+INTERVAL = {"greedy": 6, "astar_greedy": 6, "scripted": 1}
+METHODS = ("greedy", "astar_greedy", "scripted")
+
+
+def measure(method_name: str, suite: str, seeds: list[int]) -> dict:
+    sc = load_scenario(suite)
+    m = make_method(method_name, sc)
+    steps = 0
+    for seed in seeds:
+        steps += m.run(seed).metrics["steps"]
+    holder = m.policy if hasattr(m, "policy") else m.method
+    per_step = sum(holder.decision_times) / steps
+    out = {"method": method_name, "suite": suite, "seeds": seeds, "steps": steps,
+           "single_decision_ms": 1000 * per_step * INTERVAL[method_name],
+           "replan_ms": [1000 * x for x in holder.replan_times]}
+    if hasattr(holder, "precompute_s"):
+        out["distance_maps_ms_per_episode"] = 1000 * float(np.mean(holder.precompute_s))
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--out", default="out/latency")
+    args = ap.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    seeds = list(range(args.seeds))
+    rows = [measure(m, s, seeds) for s in ("scale-small", "scale-medium", "scale-large") for m in METHODS]
+    replans = [measure(m, s, seeds[:1]) for s in ("dynamic-low", "dynamic-medium", "dynamic-high") for m in METHODS]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "latency.json").write_text(json.dumps({"scale": rows, "replanning": replans}, indent=1))
+    lines = ["| method | scale | single-decision latency (ms) | paper (ms) | goal (A*+Greedy <= half the paper's) |",
+             "|---|---|---|---|---|"]
+    for r in rows:
+        paper = PAPER_MS[r["method"]].get(r["suite"])
+        goal = ""
+        if r["method"] == "astar_greedy" and paper is not None:
+            goal = "met" if r["single_decision_ms"] <= paper / 2 else "MISSED"
+        extra = f" (+ {r['distance_maps_ms_per_episode']:.0f} ms of distance maps per episode)" \
+            if "distance_maps_ms_per_episode" in r else ""
+        lines.append(f"| {r['method']} | {r['suite']} | {r['single_decision_ms']:.3f}{extra} | "
+                     f"{'' if paper is None else paper} | {goal} |")
+    lines += ["", "| method | suite | replanning after a new hotspot, median [min, max] ms | events |", "|---|---|---|---|"]
+    for r in replans:
+        v = r["replan_ms"]
+        cell = f"{np.median(v):.3f} [{min(v):.3f}, {max(v):.3f}]" if v else "-"
+        lines.append(f"| {r['method']} | {r['suite']} | {cell} | {len(v)} |")
+    table = "\n".join(lines) + "\n"
+    (out / "latency.md").write_text(table)
+    print(f"seeds {seeds}, one core\n" + table)
+
+
+if __name__ == "__main__":
+    main()

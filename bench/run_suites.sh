@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# Every suite x every method on the same seeded instances: the numbers of docs/RESULTS.md.
+#   bash bench/run_suites.sh [RUNS=50] [OUT=out/results]
+# Budget on the 2-core development machine, 10 runs: about 15 min, most of it A*+Greedy's distance
+# maps on scale-large (~75 s per episode); 50 runs: about five times that.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+RUNS=${1:-50}
+OUT=${2:-out/results}
+METHODS=greedy,astar_greedy,scripted,reference,random
+for suite in static dynamic-low dynamic-medium dynamic-high scale-small scale-medium scale-large; do
+  .venv/bin/firefight eval --suite "$suite" --methods "$METHODS" --runs "$RUNS" --out "$OUT/$suite" --quiet
+done
+.venv/bin/firefight plot "$OUT"
