@@ -92,6 +92,22 @@ def cmd_eval(args) -> int:
     return 0
 
 
+def cmd_plot(args) -> int:
+    from pathlib import Path
+
+    from evaluation.plots import plot_all
+    if not Path(args.dir).is_dir():
+        print(f"firefight plot: {args.dir} is not a folder of `firefight eval` results", file=sys.stderr)
+        return 2
+    written = plot_all(args.dir)
+    if not written:
+        print(f"firefight plot: nothing to draw in {args.dir} (no <suite>/rows.csv, no latency.json)", file=sys.stderr)
+        return 2
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
 def cmd_diff(args) -> int:
     from sim_node.tracediff import first_divergence
     found = first_divergence(args.a, args.b)
@@ -159,6 +175,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_eval)
+    p = sub.add_parser("plot", help="the paper's comparison figures from `firefight eval` folders")
+    p.add_argument("dir", help="a folder of <suite>/rows.csv (bench/run_suites.sh) and optional latency.json")
+    p.set_defaults(func=cmd_plot)
     p = sub.add_parser("diff", help="name the first step and field where two traces diverge")
     p.add_argument("a")
     p.add_argument("b")

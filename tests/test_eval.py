@@ -74,3 +74,17 @@ def test_seed_errors(tmp_path):
     with pytest.raises(ValueError, match="not a range"):
         parse_seeds(None, "9-3", None)
     assert main(["eval", "--methods", "nope", "--runs", "1", "--out", str(tmp_path)]) == 2
+
+
+def test_plot_draws_the_figures_from_eval_folders(tmp_path):
+    for suite in ("static", "dynamic-low", "scale-small"):
+        assert main(["eval", "--suite", suite, "--methods", "greedy,scripted", "--runs", "2",
+                     "--out", str(tmp_path / suite), "--quiet", "--workers", "1"]) == 0
+    lat = {"scale": [{"method": "greedy", "suite": "scale-small", "single_decision_ms": 0.05}],
+           "replanning": [{"method": "greedy", "suite": "dynamic-low", "replan_ms": [0.04, 0.06]}]}
+    (tmp_path / "latency.json").write_text(json.dumps(lat))
+    assert main(["plot", str(tmp_path)]) == 0
+    for name in ("fig5_cost", "fig10_radar", "fig7_dynamic", "fig9_scale", "fig8_latency", "fig6_replanning"):
+        png = tmp_path / f"{name}.png"
+        assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size > 10_000, name
+    assert main(["plot", str(tmp_path / "nowhere")]) == 2
