@@ -10,6 +10,7 @@ from whatever suites are present:
   fig8_latency.png    single-decision latency vs scale, log axis
   fig6_replanning.png replanning time after new hotspots per dynamic suite, log axis
   fig10_radar.png     static cost metrics, each spoke scaled by its largest value
+  summary.md          per suite and method: median [IQR] and mean of the headline metrics
 """
 
 from __future__ import annotations
@@ -151,4 +152,8 @@ def plot_all(root: str | Path) -> list[str]:
             ax.tick_params(axis="x", labelsize=7)
             ax.grid(axis="y", alpha=0.3, which="both")
             save(fig, "fig6_replanning.png")
+    from evaluation.summary import summary_markdown
+    if suites:
+        (root / "summary.md").write_text(summary_markdown(root))
+        written.append(str(root / "summary.md"))
     return written
