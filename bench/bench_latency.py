@@ -46,6 +46,9 @@ def measure(method_name: str, suite: str, seeds: list[int]) -> dict:
            "replan_ms": [1000 * x for x in holder.replan_times]}
     if hasattr(holder, "precompute_s"):
         out["distance_maps_ms_per_episode"] = 1000 * float(np.mean(holder.precompute_s))
+        # the same with each episode's first distance maps charged to its decisions
+        out["single_decision_ms_with_maps"] = 1000 * (sum(holder.decision_times) + sum(holder.precompute_s)) \
+            / steps * INTERVAL[method_name]
     return out
 
 
@@ -62,17 +65,17 @@ def main():
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "latency.json").write_text(json.dumps({"scale": rows, "replanning": replans}, indent=1))
-    lines = ["| method | scale | single-decision latency (ms) | paper (ms) | goal (A*+Greedy <= half the paper's) |",
-             "|---|---|---|---|---|"]
+    lines = ["| method | scale | single-decision latency (ms) | with the episode's distance maps charged (ms) "
+             "| paper (ms) | goal: A*+Greedy <= half the paper's |", "|---|---|---|---|---|---|"]
     for r in rows:
         paper = PAPER_MS[r["method"]].get(r["suite"])
+        charged = r.get("single_decision_ms_with_maps")
         goal = ""
         if r["method"] == "astar_greedy" and paper is not None:
-            goal = "met" if r["single_decision_ms"] <= paper / 2 else "MISSED"
-        extra = f" (+ {r['distance_maps_ms_per_episode']:.0f} ms of distance maps per episode)" \
-            if "distance_maps_ms_per_episode" in r else ""
-        lines.append(f"| {r['method']} | {r['suite']} | {r['single_decision_ms']:.3f}{extra} | "
-                     f"{'' if paper is None else paper} | {goal} |")
+            goal = (f"decisions alone {'met' if r['single_decision_ms'] <= paper / 2 else 'MISSED'}; "
+                    f"with maps {'met' if charged <= paper / 2 else 'MISSED'}")
+        lines.append(f"| {r['method']} | {r['suite']} | {r['single_decision_ms']:.3f} | "
+                     f"{'' if charged is None else f'{charged:.1f}'} | {'' if paper is None else paper} | {goal} |")
     lines += ["", "| method | suite | replanning after a new hotspot, median [min, max] ms | events |", "|---|---|---|---|"]
     for r in replans:
         v = r["replan_ms"]
