@@ -128,7 +128,11 @@ def plot_all(root: str | Path) -> list[str]:
         ax = fig.add_subplot()
         for m in dict.fromkeys(r["method"] for r in lat["scale"]):
             pts = [(SCALE.index(r["suite"]), r["single_decision_ms"]) for r in lat["scale"] if r["method"] == m]
-            ax.plot(*zip(*pts), marker="o", label=m)
+            line, = ax.plot(*zip(*pts), marker="o", label=m)
+            charged = [(SCALE.index(r["suite"]), r["single_decision_ms_with_maps"]) for r in lat["scale"]
+                       if r["method"] == m and "single_decision_ms_with_maps" in r]
+            if charged:  # the per-episode distance maps charged to the decisions
+                ax.plot(*zip(*charged), marker="s", ls="--", color=line.get_color(), label=f"{m}, maps charged")
         ax.set_xticks(range(3), [s.split("-")[1] for s in SCALE])
         ax.set_yscale("log")
         ax.set_ylabel("single-decision latency (ms, log)")
