@@ -273,7 +273,7 @@ class HierarchicalEnv:
         self.src_slot = np.zeros((n, caps.ua_sources), np.int64)
         UA.ua_features_all(self.tasks, view.params, view.uf, view.ui, view.hf, view.hi, view.sf,
                            view.ei, view.geo, n, view.n_sources, view.n_hotspots, sc.map.side_km,
-                           caps.ua_sources, caps.ua_neighbours, caps.ua_source_head, obs, mask,
+                           caps.ua_sources, caps.ua_neighbours, obs, mask,
                            self.src_slot)
         obs = obs.astype(np.float32)
         null = (~mask[:, :UA.N_MACRO].any(axis=1)).tolist()  # one call, not one per UAV

@@ -60,8 +60,8 @@ def _nearest(xs, ys, skip, x, y, out_idx):
 
 @njit(cache=True)
 def ua_features(i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot, side,
-                n_sources_obs, n_neigh, source_head, obs, mask, src_slot):
-    """UA i's observation into obs (29), mask into mask (5 + source_head), slot -> source id."""
+                n_sources_obs, n_neigh, obs, mask, src_slot):
+    """UA i's observation into obs (29), mask into mask (5 + the source head's slots), slot -> source id."""
     b = 0
     obs[:] = 0.0
     mask[:] = False
@@ -140,12 +140,12 @@ def ua_features(i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_
 
 @njit(cache=True)
 def ua_features_all(tasks, prm, uf, ui, hf, hi, sf, ei, geo, n_uav, n_src, n_hot, side,
-                    n_sources_obs, n_neigh, source_head, obs, mask, src_slot):
+                    n_sources_obs, n_neigh, obs, mask, src_slot):
     """Every UA's observation in one call (the in-process runner; a UAV node calls ua_features)."""
     tmp = np.zeros((geo[4].shape[1] + 2, 2))
     for i in range(n_uav):
         ua_features(i, tasks[i], prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot, side,
-                    n_sources_obs, n_neigh, source_head, obs[i], mask[i], src_slot[i])
+                    n_sources_obs, n_neigh, obs[i], mask[i], src_slot[i])
 
 
 def decode(macro: int, source_slot: int, task: int, src_slot: np.ndarray) -> tuple[int, int]:
@@ -242,7 +242,7 @@ def flat_features(i, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot,
     d_ua = 3 + OWN + 4 * n_sources_obs + 3 * n_neigh
     ua_mask = np.zeros(N_MACRO + source_head, np.bool_)
     ua_features(i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot, side,
-                n_sources_obs, n_neigh, source_head, obs[:d_ua], ua_mask, src_slot)
+                n_sources_obs, n_neigh, obs[:d_ua], ua_mask, src_slot)
     obs[d_ua:] = 0.0
     mask[:] = False
     x = uf[b, i, C.UX]
