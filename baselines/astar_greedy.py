@@ -1,28 +1,28 @@
-"""A*+Greedy (paper §5.3): Greedy's assignment, with grid shortest paths around the no-fly zones.
+"""A*+Greedy (paper §5.3): Greedy's assignment, with grid shortest routes around the no-fly zones.
 
-The assignment rule is Greedy's, unchanged. Paths are shortest 8-connected paths on the 100 m
-no-fly raster (diagonal step 99/70 = 1.4143 of a side step), as distance maps from each fixed site
-(tcod's Dijkstra in C; the sites never move, so each map is computed once per episode and reused,
-and a new hotspot's map is computed when it appears). Every minute the route of each assigned UAV,
-position -> water -> hotspot -> base, is re-planned from the maps: the water source is the one with
-the shortest grid route, and a UAV whose route would break the fuel reserve goes home to refuel.
-The UAVs fly *planned* (the simulator's exact shortest path, never longer than the grid route);
-the route lengths, read off the maps, are what the planner decides with (`grid_path` walks a map
-down to the cells of the route itself).
+The assignment rule is Greedy's, unchanged. Every minute the route of each assigned UAV, position
+-> water -> hotspot -> base, is re-planned with A* on the 100 m no-fly raster (8-connected, exact:
+`baselines/grid_astar.py`): the water source is the one with the shortest grid route, and a UAV
+whose route would break the fuel reserve goes home to refuel.
+
+A route is planned from where the UAV next acts: its present cell when it is idle, else the site
+its running macro-action flies to (macro-actions run to completion, so that is where it will be
+when the route is used). Routes therefore join fixed sites, and each leg's length is searched once
+per episode and remembered; only a UAV left between sites (its hotspot went out under it) costs a
+fresh search. Sources are tried in order of a lower bound on their route (octile distance, or the
+leg already known) and the search stops once no untried source can beat the best route found.
+The grid is indexed inside the first decision of an episode, so the timed decisions carry all of
+the planner's work. The UAVs fly *planned* (the simulator's exact shortest path, never longer than
+the grid route); the grid route lengths are what the planner decides with.
 """
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
-import tcod.path
 
 from baselines.greedy import GreedyPolicy
+from baselines.grid_astar import DIAG, SIDE, GridAStar
 from sim_node import core as C
-
-SIDE, DIAG = 70, 99  # integer step costs: DIAG / SIDE = 1.41429 (sqrt 2 = 1.41421)
-UNREACHABLE = np.iinfo(np.int32).max
 
 
 class AStarGreedyPolicy(GreedyPolicy):
@@ -31,77 +31,95 @@ class AStarGreedyPolicy(GreedyPolicy):
 
     def __init__(self):
         super().__init__()
-        self.maps: dict = {}
-        self.precompute_s: list[float] = []  # distance maps of the episode's first sites
+        self.grids: dict[int, GridAStar] = {}
+        self.loaded: set[int] = set()       # environments whose grid holds this episode's raster
+        self.site_cells: dict[int, list] = {}
+        self.legs: dict[tuple, float] = {}  # (env, cell, cell) -> km, either way round; this episode's
 
     def __call__(self, sim: C.FireFightSim) -> np.ndarray:
         for b in range(sim.batch_size):
-            if not sim.ei[b, C.ENV_DONE] and sim.ei[b, C.T] == 0:
-                t0 = time.perf_counter()
-                self._prepare(sim, b)
-                self.precompute_s.append(time.perf_counter() - t0)
+            if not sim.ei[b, C.ENV_DONE] and sim.ei[b, C.T] == 0:  # a new episode: forget the last one's routes
+                self.loaded.discard(b)
+                self.legs = {k: v for k, v in self.legs.items() if k[0] != b}
         return super().__call__(sim)
 
-    def _prepare(self, sim, b) -> None:
-        self.cost = {}
-        self.maps = {k: v for k, v in self.maps.items() if k[0] != b}
-        self.cost[b] = (sim.raster[b] == 0).astype(np.int32)  # 0 = impassable for tcod
-        for site in range(sim.n_bases + sim.n_sources):
-            self.site_map(sim, b, site)
-        for k in np.flatnonzero(sim.hi[b, :, C.PRESENT]):
-            self.site_map(sim, b, sim.n_bases + sim.n_sources + k)
+    def grid(self, sim, b) -> GridAStar:
+        """Environment b's search grid, indexed on first use in an episode (inside a timed decision),
+        with the cells of the episode's sites (they never move)."""
+        if b not in self.loaded:
+            if b in self.grids:
+                self.grids[b].load(sim.raster[b])
+            else:
+                self.grids[b] = GridAStar(sim.raster[b])
+            self.site_cells[b] = self.cells(sim, sim.sites[b])
+            self.loaded.add(b)
+        return self.grids[b]
 
-    def _cell(self, sim, b, x, y):
-        g = sim.raster.shape[1]
-        cell = sim.params[C.P_CELL_KM]
-        return min(g - 1, max(0, int(y / cell))), min(g - 1, max(0, int(x / cell)))
+    @staticmethod
+    def cells(sim, xy) -> list[tuple[int, int]]:
+        """The grid cells (row, col) of points (n x 2, km)."""
+        rows, cols = sim.raster.shape[1:]
+        rc = (np.asarray(xy, float)[:, ::-1] / sim.params[C.P_CELL_KM]).astype(np.int64)
+        return list(map(tuple, np.minimum(np.maximum(rc, 0), [rows - 1, cols - 1]).tolist()))
 
-    def site_map(self, sim, b, site) -> np.ndarray:
-        key = (b, site)
-        if key not in self.maps:
-            dist = np.full(sim.raster.shape[1:], UNREACHABLE, np.int32)
-            dist[self._cell(sim, b, *sim.sites[b, site])] = 0
-            tcod.path.dijkstra2d(dist, self.cost.get(b, (sim.raster[b] == 0).astype(np.int32)), SIDE, DIAG, out=dist)
-            self.maps[key] = dist
-        return self.maps[key]
+    def leg_km(self, sim, b, a: tuple, z: tuple) -> float:
+        """Length of the shortest grid route between two cells (inf: none), searched once per episode."""
+        key = (b, min(a, z), max(a, z))  # routes are symmetric: moves and costs are the same both ways
+        if key not in self.legs:
+            cost = self.grid(sim, b).cost(a, z)
+            self.legs[key] = np.inf if cost < 0 else cost / SIDE * sim.params[C.P_CELL_KM]
+        return self.legs[key]
 
-    def grid_km(self, sim, b, site, x, y) -> float:
-        d = self.site_map(sim, b, site)[self._cell(sim, b, x, y)]
-        return np.inf if d == UNREACHABLE else d / SIDE * sim.params[C.P_CELL_KM]
-
-    def grid_path(self, sim, b, site, x, y) -> np.ndarray:
-        """The grid path (cells, row/col) from (x, y) down the site's distance map."""
-        return tcod.path.hillclimb2d(self.site_map(sim, b, site), self._cell(sim, b, x, y), True, True)
+    @staticmethod
+    def octile_km(sim, a: tuple, z: tuple) -> float:
+        """The grid route's length with no obstacle in the way: a lower bound on any route."""
+        dr, dc = abs(z[0] - a[0]), abs(z[1] - a[1])
+        return (DIAG * min(dr, dc) + SIDE * abs(dr - dc)) / SIDE * sim.params[C.P_CELL_KM]
 
     # ------------------------------------------------------------------ decisions
     def decide(self, sim, b) -> None:
         super().decide(sim, b)  # Greedy's assignment
-        hot0 = sim.n_bases + sim.n_sources
-        for k in np.flatnonzero(sim.hi[b, :, C.PRESENT]):  # a new hotspot: its map, once
-            self.site_map(sim, b, hot0 + k)
         self.route_km = np.full(sim.n_uav, np.inf)
         self.route_source = np.full(sim.n_uav, -1)
-        for i in np.flatnonzero(self.assignment[b] >= 0):
-            self._plan(sim, b, i)
+        assigned = np.flatnonzero(self.assignment[b] >= 0)
+        if assigned.size:
+            self.grid(sim, b)
+            site_cells = self.site_cells[b]
+            usable = np.flatnonzero(sim.sf[b, :, 2] >= sim.params[C.P_Q_THRESH]).tolist()
+            for i in assigned:
+                self._plan(sim, b, i, site_cells, usable)
 
-    def _plan(self, sim, b, i) -> None:
-        """Grid route position -> (water) -> hotspot -> base, replanned every minute."""
-        uf, ui = sim.uf[b], sim.ui[b]
-        k = int(self.assignment[b, i])
-        hot = sim.n_bases + sim.n_sources + k
-        x, y = uf[i, C.UX], uf[i, C.UY]
-        home = int(ui[i, C.HOME])
-        hx, hy = sim.sites[b, hot]
-        back = self.grid_km(sim, b, home, hx, hy)
-        if uf[i, C.WATER] > 0:
-            self.route_km[i] = self.grid_km(sim, b, hot, x, y) + back
+    def _origin(self, sim, b, i, site_cells) -> tuple[tuple[int, int], bool]:
+        """The cell where UAV i next acts, and whether it will be at a water source there."""
+        ui = sim.ui[b, i]
+        if ui[C.TASK] >= 0 and not ui[C.DONE]:
+            if ui[C.TASK] == C.GOTO_WATER:
+                return site_cells[sim.n_bases + ui[C.TARGET]], True
+            if ui[C.TASK] == C.GOTO_HOTSPOT:
+                return site_cells[sim.n_bases + sim.n_sources + ui[C.TARGET]], False
+            if ui[C.TASK] == C.RETURN:
+                return site_cells[ui[C.HOME]], False
+        return self.cells(sim, sim.uf[b, i:i + 1, :2])[0], bool(ui[C.AT_SOURCE] >= 0)
+
+    def _plan(self, sim, b, i, site_cells, usable) -> None:
+        """Grid route (position) -> (water) -> hotspot -> base, replanned every minute."""
+        origin, at_source = self._origin(sim, b, i, site_cells)
+        src0, hot = sim.n_bases, site_cells[sim.n_bases + sim.n_sources + self.assignment[b, i]]
+        back = self.leg_km(sim, b, hot, site_cells[sim.ui[b, i, C.HOME]])
+        if sim.uf[b, i, C.WATER] > 0 or at_source:  # water aboard, or scooped where it arrives
+            self.route_km[i] = self.leg_km(sim, b, origin, hot) + back
             return
+        bound = {}
+        for s in usable:
+            src = site_cells[src0 + s]
+            known = self.legs.get((b, min(src, hot), max(src, hot)))
+            bound[s] = self.octile_km(sim, origin, src) + (self.octile_km(sim, src, hot) if known is None else known)
         best, best_s = np.inf, -1
-        for s in range(sim.n_sources):
-            if sim.sf[b, s, 2] < sim.params[C.P_Q_THRESH]:
-                continue
-            sx, sy = sim.sf[b, s, 0], sim.sf[b, s, 1]
-            d = self.grid_km(sim, b, sim.n_bases + s, x, y) + self.grid_km(sim, b, hot, sx, sy)
+        for s in sorted(bound, key=bound.get):
+            if bound[s] >= best:
+                break  # no untried source can do better
+            src = site_cells[src0 + s]
+            d = self.leg_km(sim, b, origin, src) + self.leg_km(sim, b, src, hot)
             if d < best:
                 best, best_s = d, s
         self.route_km[i] = best + back

@@ -13,7 +13,8 @@ import numba
 
 _ROOT = Path(__file__).resolve().parent.parent
 _KERNEL_FILES = ("sim_node/core.py", "sim_node/geometry.py", "sim_node/rng.py", "sim_node/view.py", "uav_node/ua.py",
-                 "base_node/ba.py", "command_center_node/cca.py", "baselines/reference.py")
+                 "base_node/ba.py", "command_center_node/cca.py", "baselines/reference.py",
+                 "baselines/grid_astar.py")
 
 
 def _kernel_cache_dir() -> str:

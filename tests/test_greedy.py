@@ -54,29 +54,34 @@ def test_greedy_flies_direct_and_records_decision_times():
 
 
 def test_astar_grid_path_is_optimal_and_avoids_nofly(tmp_path):
-    """8-connected grid distance around a wall: exact against a hand count, and the path never
-    enters a no-fly cell."""
+    """8-connected grid route around a wall: exact against a hand count, and the path never enters
+    a no-fly cell."""
     import numpy as np
 
-    from baselines.astar_greedy import SIDE, AStarGreedyPolicy
+    from baselines.astar_greedy import AStarGreedyPolicy
+    from baselines.grid_astar import DIAG, SIDE
     wall = [[4.0, 2.0], [4.2, 2.0], [4.2, 8.0], [4.0, 8.0]]  # 200 m x 6 km wall at x = 4 km, CCW
     sc = tiny(tmp_path, n_hot=1, map={"side_km": 10, "cell_m": 100, "reference_side_km": 100},
               nofly={"zones": 1, "ravines": 0})
     lay = layout(sc, [[0, 5]], [[1, 5]], [[8, 5]], [3000.0], polygons=[wall])
     sim = sim_on(sc, lay)
     p = AStarGreedyPolicy()
-    p(sim)  # prepares the cost grid and site maps
-    hot = sim.n_bases + sim.n_sources
     raster = sim.raster[0]
-    assert raster[50, 40:42].all() and not raster[50, 39]  # the wall's cells (x 4.0-4.2 km)
-    path = p.grid_path(sim, 0, hot, 1.05, 5.05)  # from the source's cell to the hotspot's
+    assert raster[20:80, 40:42].all() and not raster[19, 40] and not raster[80, 40] and not raster[50, 39]
+    source, hot = p.cells(sim, [[1.05, 5.05], [8.05, 5.05]])
+    assert (source, hot) == ((50, 10), (50, 80))
+    path = p.grid(sim, 0).path(source, hot)
+    assert tuple(path[0]) == source and tuple(path[-1]) == hot
     assert not raster[path[:, 0], path[:, 1]].any()
-    steps = np.abs(np.diff(path, axis=0))
-    assert (steps.max(axis=1) == 1).all()  # 8-connected moves
-    # shortest 8-connected route from cell (50,10) to (50,80) past the wall (rows 20-79, cols 40-41):
-    # round its lower end through row 80 (30 rows down and 30 back up) against 70 columns: 60
-    # diagonal steps and 10 straight ones (the upper end, row 19, needs 62 rows: longer)
-    expected = (60 * 99 + 10 * 70) / SIDE * 0.1
-    assert p.grid_km(sim, 0, hot, 1.05, 5.05) == pytest.approx(expected, abs=1e-9)
-    diag = int((steps.sum(axis=1) == 2).sum())
-    assert (len(path) - 1, diag) == (70, 60)
+    steps = np.diff(path, axis=0)
+    assert (np.abs(steps).max(axis=1) == 1).all()  # 8-connected moves
+    diagonal = np.abs(steps).sum(axis=1) == 2
+    a, z = path[:-1][diagonal], path[1:][diagonal]
+    assert not raster[a[:, 0], z[:, 1]].any() and not raster[z[:, 0], a[:, 1]].any()  # no corner cut
+    # Shortest route from cell (50,10) to (50,80) past the wall (rows 20-79, cols 40-41), round its
+    # lower end (the upper end, row 19, is one row further). No corner may be cut, so the route
+    # must step along row 80 from col 39 to col 42: 29 diagonal + 1 straight down to (80,39),
+    # 3 straight to (80,42), then 30 diagonal + 8 straight up to (50,80).
+    expected = 59 * DIAG + 12 * SIDE
+    assert p.leg_km(sim, 0, source, hot) == pytest.approx(expected / SIDE * 0.1, abs=1e-9)
+    assert (len(path) - 1, int(diagonal.sum())) == (71, 59)
