@@ -67,11 +67,11 @@ class GreedyPolicy:
         safe = sc.hotspots.safe_intensity
         active = (hi[:, C.PRESENT] != 0) & (hf[:, C.INTENSITY] > safe)
         a = self.assignment[b]
-        for i in range(sim.n_uav):  # an assignment ends when its hotspot is out or its UAV failed
-            if a[i] >= 0 and (not active[a[i]] or ui[i, C.FAILED]):
-                a[i] = -1
+        a[(a >= 0) & (~active[a] | (ui[:, C.FAILED] != 0))] = -1  # hotspot out or UAV failed: ends
         idle = np.flatnonzero((a < 0) & (ui[:, C.FAILED] == 0))
-        free = np.flatnonzero(active & ~np.isin(np.arange(len(active)), a[a >= 0]))
+        held = np.zeros(len(active), bool)
+        held[a[a >= 0]] = True
+        free = np.flatnonzero(active & ~held)
         if idle.size == 0 or free.size == 0:
             return
         d = np.hypot(hf[free, C.HX][:, None] - uf[idle, C.UX][None], hf[free, C.HY][:, None] - uf[idle, C.UY][None])
