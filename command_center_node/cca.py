@@ -17,6 +17,7 @@ highest priority; the group's base takes all its hotspots (paper §3.2.1).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -115,7 +116,9 @@ def observe(view: C.FireFightSim, caps, i_norm: float, base_avail: np.ndarray, t
         hf, hi = view.hf[0], view.hi[0]
         active = np.flatnonzero((hi[:, C.PRESENT] != 0) & (hf[:, C.INTENSITY] > safe))
         pts = hf[active][:, [C.HX, C.HY]]
-        _, label = kmeans2(pts, K, seed=np.random.default_rng(list(cluster_seed)), minit="++")
+        with warnings.catch_warnings():  # an empty cluster is expected (co-located hotspots) and dropped below
+            warnings.filterwarnings("ignore", "One of the clusters is empty", UserWarning)
+            _, label = kmeans2(pts, K, seed=np.random.default_rng(list(cluster_seed)), minit="++")
         groups = [g for g in (np.flatnonzero(label == c) for c in range(K)) if g.size]
         members = [active[g].tolist() for g in groups]
         ex = np.array([pts[g, 0].mean() for g in groups])
