@@ -16,7 +16,7 @@ export NUMBA_CACHE_DIR
 # Re-install whenever the dependencies change; every version is pinned in constraints.txt.
 $(VENV)/.installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/pip install -c constraints.txt -e '.[test]'
+	$(VENV)/bin/pip install -c constraints.txt -e '.[test,bench]'
 	touch $@
 
 demo: $(VENV)/.installed

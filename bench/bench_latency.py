@@ -7,9 +7,10 @@ Single-decision latency = mean per-step decision time x the method's decision in
 §5.6): Greedy and A*+Greedy decide every 6 steps (their `decide`, the minute's assignment and
 route planning, is timed; the per-step sortie state machine is the UAVs' own and is not);
 the hierarchy's levels decide every 1, 2 and 6 steps, so its interval is taken as 1 step and the
-per-step time is all levels' decisions (SPEC §4). A*+Greedy's distance maps of the fixed sites,
-built once per episode, are reported apart. Wall-clock times on a shared machine: compare rows
-measured in the same run.
+per-step time is all levels' decisions (SPEC §4). A*+Greedy does all its grid work inside its timed
+decisions (indexing the episode's raster, every A* search), so nothing is left out of its figure.
+Each method first runs one untimed episode (seed 1000000), so numba's loading of compiled code is
+not counted. Wall-clock times on a shared machine: compare rows measured in the same run.
 """
 
 from __future__ import annotations
@@ -36,19 +37,17 @@ METHODS = ("greedy", "astar_greedy", "scripted")
 def measure(method_name: str, suite: str, seeds: list[int]) -> dict:
     sc = load_scenario(suite)
     m = make_method(method_name, sc)
+    m.run(1_000_000)  # warm-up: load the compiled kernels
+    holder = m.policy if hasattr(m, "policy") else m.method
+    holder.decision_times.clear()
+    holder.replan_times.clear()
     steps = 0
     for seed in seeds:
         steps += m.run(seed).metrics["steps"]
-    holder = m.policy if hasattr(m, "policy") else m.method
     per_step = sum(holder.decision_times) / steps
     out = {"method": method_name, "suite": suite, "seeds": seeds, "steps": steps,
            "single_decision_ms": 1000 * per_step * INTERVAL[method_name],
-           "replan_ms": [1000 * x for x in holder.replan_times]}
-    if hasattr(holder, "precompute_s"):
-        out["distance_maps_ms_per_episode"] = 1000 * float(np.mean(holder.precompute_s))
-        # the same with each episode's first distance maps charged to its decisions
-        out["single_decision_ms_with_maps"] = 1000 * (sum(holder.decision_times) + sum(holder.precompute_s)) \
-            / steps * INTERVAL[method_name]
+           "replan_ms": [1000 * x for x in holder.replan_times], "paper_ms": PAPER_MS[method_name].get(suite)}
     return out
 
 
@@ -65,17 +64,15 @@ def main():
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "latency.json").write_text(json.dumps({"scale": rows, "replanning": replans}, indent=1))
-    lines = ["| method | scale | single-decision latency (ms) | with the episode's distance maps charged (ms) "
-             "| paper (ms) | goal: A*+Greedy <= half the paper's |", "|---|---|---|---|---|---|"]
+    lines = ["| method | scale | single-decision latency (ms) | paper (ms) | goal: A*+Greedy <= half the paper's |",
+             "|---|---|---|---|---|"]
     for r in rows:
         paper = PAPER_MS[r["method"]].get(r["suite"])
-        charged = r.get("single_decision_ms_with_maps")
         goal = ""
         if r["method"] == "astar_greedy" and paper is not None:
-            goal = (f"decisions alone {'met' if r['single_decision_ms'] <= paper / 2 else 'MISSED'}; "
-                    f"with maps {'met' if charged <= paper / 2 else 'MISSED'}")
+            goal = f"{'met' if r['single_decision_ms'] <= paper / 2 else 'MISSED'} (<= {paper / 2:.3g})"
         lines.append(f"| {r['method']} | {r['suite']} | {r['single_decision_ms']:.3f} | "
-                     f"{'' if charged is None else f'{charged:.1f}'} | {'' if paper is None else paper} | {goal} |")
+                     f"{'' if paper is None else paper} | {goal} |")
     lines += ["", "| method | suite | replanning after a new hotspot, median [min, max] ms | events |", "|---|---|---|---|"]
     for r in replans:
         v = r["replan_ms"]

@@ -1,8 +1,7 @@
 #!/usr/bin/env bash
 # Every suite x every method on the same seeded instances: the numbers of docs/RESULTS.md.
 #   bash bench/run_suites.sh [RUNS=50] [OUT=out/results]
-# Budget on the 2-core development machine, 10 runs: about 12 min (measured 2026-12-14), most of it
-# A*+Greedy's distance maps on scale-large (~76 s per episode); 50 runs: about five times that.
+# Budget on the 2-core development machine: 50 runs took 9 min (measured 2026-12-14).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 RUNS=${1:-50}

@@ -129,10 +129,10 @@ def plot_all(root: str | Path) -> list[str]:
         for m in dict.fromkeys(r["method"] for r in lat["scale"]):
             pts = [(SCALE.index(r["suite"]), r["single_decision_ms"]) for r in lat["scale"] if r["method"] == m]
             line, = ax.plot(*zip(*pts), marker="o", label=m)
-            charged = [(SCALE.index(r["suite"]), r["single_decision_ms_with_maps"]) for r in lat["scale"]
-                       if r["method"] == m and "single_decision_ms_with_maps" in r]
-            if charged:  # the per-episode distance maps charged to the decisions
-                ax.plot(*zip(*charged), marker="s", ls="--", color=line.get_color(), label=f"{m}, maps charged")
+            paper = [(SCALE.index(r["suite"]), r["paper_ms"]) for r in lat["scale"]
+                     if r["method"] == m and r.get("paper_ms") is not None]
+            if paper:
+                ax.plot(*zip(*paper), marker="x", ls=":", color=line.get_color(), label=f"{m}, paper")
         ax.set_xticks(range(3), [s.split("-")[1] for s in SCALE])
         ax.set_yscale("log")
         ax.set_ylabel("single-decision latency (ms, log)")

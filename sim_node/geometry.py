@@ -8,8 +8,8 @@ the visibility graph of the inflated vertices. That graph is built once per layo
 shortest paths over at most a few dozen vertices), so a query costs two visibility sweeps.
 
 Written by hand because no library offers an exact any-angle shortest path that numba can call
-from inside the step kernel; grid A* (tcod, pyastar2d) is 8-connected and costs ~100 ms per query
-on 1000 x 1000 cells.
+from inside the step kernel; grid A* (tcod, pyastar2d) is 8-connected and costs ~21 ms per query
+on 1000 x 1000 cells with tcod (`bench/bench_grid.py`).
 """
 
 from __future__ import annotations

@@ -80,7 +80,7 @@ def test_plot_draws_the_figures_from_eval_folders(tmp_path):
     for suite in ("static", "dynamic-low", "scale-small"):
         assert main(["eval", "--suite", suite, "--methods", "greedy,scripted", "--runs", "2",
                      "--out", str(tmp_path / suite), "--quiet", "--workers", "1"]) == 0
-    lat = {"scale": [{"method": "greedy", "suite": "scale-small", "single_decision_ms": 0.05}],
+    lat = {"scale": [{"method": "greedy", "suite": "scale-small", "single_decision_ms": 0.05, "paper_ms": 0.05}],
            "replanning": [{"method": "greedy", "suite": "dynamic-low", "replan_ms": [0.04, 0.06]}]}
     (tmp_path / "latency.json").write_text(json.dumps(lat))
     assert main(["plot", str(tmp_path)]) == 0
