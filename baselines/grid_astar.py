@@ -13,12 +13,15 @@ variant without corner cutting) keeps one canonical route per cell and puts on t
 cells where a shortest route may turn: beside an obstacle corner, or in line with the goal. A
 straight scan costs the blocked runs on three grid lines, not the cells it crosses: each row and
 column is kept as its sorted runs of blocked cells (`_runs`). A leg with a free octile staircase
-(most of them) is answered by walking that staircase, before any search.
+(most of them: the two with one turn, or the one nearest the straight segment) is answered by
+walking that staircase, before any search. Diagonal rays are cut into pieces of at most 64 cells,
+each a heap node, so rays heading away from the goal wait behind better ones instead of running to
+the grid's edge.
 
 Written by hand because the libraries pay for the whole grid on every query: tcod's A*
-(`Pathfinder`) takes 11 ms per site-to-site query on the 600 x 600 small grid and 123 ms on the
-large one, against 0.027 ms and 0.103 ms here, and one tcod `dijkstra2d` distance map takes 0.11 s
-and 2.1 s (`bench/bench_grid.py --seeds 3`).
+(`Pathfinder`) takes 11 ms per site-to-site query on the 600 x 600 small grid and 151 ms on the
+large one, against 0.026 ms and 0.015 ms here, and one tcod `dijkstra2d` distance map takes 0.12 s
+and 2.4 s (`bench/bench_grid.py --seeds 3`).
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from numba import njit
 
 SIDE, DIAG = 70, 99
 _G_BITS = 31  # heap key = f << 31 | (2^31 - 1 - g): smallest f first, then the deeper node
+_RAY_STEPS = 64  # a diagonal ray longer than this becomes a heap node (it is resumed in f order)
 _DIRS = np.array([[-1, 0], [1, 0], [0, -1], [0, 1], [-1, -1], [-1, 1], [1, -1], [1, 1]], np.int64)
 
 
@@ -140,7 +144,7 @@ def _jump(blocked, runs, r, c, dr, dc, gr, gc):
     if dc == 0:
         x = _scan(col_ptr, col_lo, col_hi, c, r, dr, rows, cols, gc, gr)
         return (x, c) if x >= 0 else (-1, -1)
-    while True:  # diagonal: step until a straight scan from the cell finds a jump point
+    for _ in range(_RAY_STEPS):  # diagonal: step until a straight scan from the cell finds a jump point
         nr, nc = r + dr, c + dc
         if nr < 0 or nr >= rows or nc < 0 or nc >= cols or blocked[nr, nc] or blocked[r, nc] or blocked[nr, c]:
             return -1, -1
@@ -148,6 +152,7 @@ def _jump(blocked, runs, r, c, dr, dc, gr, gc):
         if (r == gr and c == gc) or _scan(row_ptr, row_lo, row_hi, r, c, dc, cols, rows, gr, gc) >= 0 \
                 or _scan(col_ptr, col_lo, col_hi, c, r, dr, rows, cols, gc, gr) >= 0:
             return r, c
+    return r, c  # a long ray stops here and waits on the heap; one heading away from the goal seldom resumes
 
 
 @njit(cache=True)
@@ -218,14 +223,46 @@ def _staircase(blocked, r0, c0, r1, c1):
 
 
 @njit(cache=True)
-def _search(blocked, runs, r0, c0, r1, c1, g, stamp, closed, parent, gen):
+def _straight_line(blocked, r0, c0, r1, c1, parent):
+    """The staircase nearest the straight segment (Bresenham's: a diagonal move wherever the minor
+    coordinate advances): True when it is free, with `parent` linking its cells, else False."""
+    dr, dc = r1 - r0, c1 - c0
+    sr, sc = np.sign(dr), np.sign(dc)
+    major, minor = max(abs(dr), abs(dc)), min(abs(dr), abs(dc))
+    rows_major = abs(dr) >= abs(dc)
+    cols = blocked.shape[1]
+    r, c, done = r0, c0, 0
+    for i in range(1, major + 1):
+        diagonal = (i * minor) // major > done
+        done += diagonal
+        mr = sr if rows_major or diagonal else 0
+        mc = sc if not rows_major or diagonal else 0
+        if blocked[r + mr, c + mc] or (diagonal and (blocked[r + mr, c] or blocked[r, c + mc])):
+            return False
+        r, c = r + mr, c + mc
+    r, c = r0, c0
+    done = 0
+    for i in range(1, major + 1):  # free: link its cells for `_cells`
+        diagonal = (i * minor) // major > done
+        done += diagonal
+        nr = r + (sr if rows_major or diagonal else 0)
+        nc = c + (sc if not rows_major or diagonal else 0)
+        parent[nr * cols + nc] = r * cols + c
+        r, c = nr, nc
+    return True
+
+
+@njit(cache=True)
+def _search(blocked, runs, r0, c0, r1, c1, g, stamp, parent, gen):
     """Route cost start -> goal in SIDE units, or -1 when there is none (or an end is blocked).
-    `parent` links each jump point to the one before it."""
+    `parent` links each jump point to the one before it. A cell's `stamp` is 2 gen once this
+    search has reached it (its g and parent are then this search's) and 2 gen + 1 once expanded."""
     rows, cols = blocked.shape
     if blocked[r0, c0] or blocked[r1, c1]:
         return -1
     goal, start = r1 * cols + c1, r0 * cols + c0
-    stamp[start], g[start], parent[start] = gen, 0, -1
+    opened, expanded = 2 * gen, 2 * gen + 1
+    stamp[start], g[start], parent[start] = opened, 0, -1
     if start == goal:
         return 0
     corner = _staircase(blocked, r0, c0, r1, c1)
@@ -235,14 +272,16 @@ def _search(blocked, runs, r0, c0, r1, c1, g, stamp, closed, parent, gen):
         else:
             parent[corner], parent[goal] = start, corner
         return _octile(r0, c0, r1, c1)
+    if _straight_line(blocked, r0, c0, r1, c1, parent):
+        return _octile(r0, c0, r1, c1)
     keys, cells = np.empty(256, np.int64), np.empty(256, np.int64)
     keys, cells, n = _push(keys, cells, 0, _octile(r0, c0, r1, c1) << _G_BITS | ((1 << _G_BITS) - 1), start)
     dirs = np.empty((8, 2), np.int64)
     while n > 0:
         cell, n = _pop(keys, cells, n)
-        if closed[cell] == gen:
+        if stamp[cell] == expanded:
             continue  # a stale heap entry: expanded before with a smaller g
-        closed[cell] = gen
+        stamp[cell] = expanded
         if cell == goal:
             return g[cell]
         r, c = cell // cols, cell % cols
@@ -280,12 +319,12 @@ def _search(blocked, runs, r0, c0, r1, c1, g, stamp, closed, parent, gen):
             if jr < 0:
                 continue
             nxt = jr * cols + jc
-            if closed[nxt] == gen:
+            if stamp[nxt] == expanded:
                 continue
             ng = g[cell] + _octile(r, c, jr, jc)
-            if stamp[nxt] == gen and g[nxt] <= ng:
+            if stamp[nxt] == opened and g[nxt] <= ng:
                 continue
-            stamp[nxt], g[nxt], parent[nxt] = gen, ng, cell
+            stamp[nxt], g[nxt], parent[nxt] = opened, ng, cell
             f = ng + _octile(jr, jc, r1, c1)
             keys, cells, n = _push(keys, cells, n, f << _G_BITS | ((1 << _G_BITS) - 1 - ng), nxt)
     return -1
@@ -326,6 +365,9 @@ class GridAStar:
         self.load(blocked)
 
     def load(self, blocked: np.ndarray) -> None:
+        blocked = np.asarray(blocked)
+        if blocked.dtype.itemsize != 1:  # the raster is uint8 already; anything wider: nonzero = blocked
+            blocked = blocked != 0
         self.blocked = np.ascontiguousarray(blocked).view(np.uint8)
         flat = self.blocked.reshape(-1)
         whole = flat.size - flat.size % 8
@@ -333,10 +375,13 @@ class GridAStar:
         self.runs = _runs(cells, *self.blocked.shape)
         size = self.blocked.size
         if getattr(self, "g", np.empty(0)).size != size:
-            self.g = np.empty(size, np.int32)
-            self.parent = np.empty(size, np.int32)
-            self.stamp = np.zeros(size, np.int32)   # == gen: g and parent hold this search's values
-            self.closed = np.zeros(size, np.int32)  # == gen: expanded in this search
+            # written through once here (3 ms for the small grid, 185 ms for the 75 MB of the large
+            # one; bench/bench_grid.py), else the first searches fault the pages in piecemeal
+            self.g = np.zeros(size, np.int32)
+            self.parent = np.zeros(size, np.int32)
+            self.stamp = np.zeros(size, np.int32)  # 2 gen: reached in search `gen`; 2 gen + 1: expanded
+            for buffer in (self.g, self.parent, self.stamp):
+                buffer.fill(0)
             self.gen = 0
         self.queries = 0
 
@@ -345,7 +390,7 @@ class GridAStar:
         self.gen += 1
         self.queries += 1
         return int(_search(self.blocked, self.runs, start[0], start[1], goal[0], goal[1], self.g, self.stamp,
-                           self.closed, self.parent, self.gen))
+                           self.parent, self.gen))
 
     def path(self, start: tuple[int, int], goal: tuple[int, int]) -> np.ndarray:
         """The route's cells (n x 2, row/col) from start to goal; empty when there is none."""

@@ -8,7 +8,9 @@ every pair of sites (bases, sources, hotspots) is searched with
   - tcod's A* (`tcod.path.Pathfinder` over a `SimpleGraph` with the same 70/99 step costs; tcod lets
     a diagonal move cut a corner, so its lengths can be a little shorter),
 and one full tcod `dijkstra2d` distance map is timed, as the distance-map design would build per
-site. Reports the mean and max time per query, measured in the same process, one core.
+site. Reports the mean and max time per query, measured in the same process, one core, and what
+GridAStar costs to set up: its first construction (allocating and writing through the search
+buffers, once per process) and loading each layout's grid into it (once per episode).
 """
 
 from __future__ import annotations
@@ -40,16 +42,21 @@ def main():
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     GridAStar(np.zeros((4, 4), np.uint8)).cost((0, 0), (3, 3))  # compile outside the timings
     print("| scale | grid | legs | GridAStar mean / max ms | tcod A* mean / max ms | tcod A* / GridAStar "
-          "| one tcod dijkstra2d map ms |")
-    print("|---|---|---|---|---|---|---|")
+          "| one tcod dijkstra2d map ms | GridAStar buffers / load ms |")
+    print("|---|---|---|---|---|---|---|---|")
     for suite in ("scale-small", "scale-medium", "scale-large"):
-        ours, theirs, ours_same, maps, legs = [], [], [], [], 0
+        ours, theirs, ours_same, maps, loads, legs = [], [], [], [], [], 0
+        sim = C.FireFightSim(load_scenario(suite), 1, "planned")
+        t0 = time.perf_counter()
+        grid = GridAStar(sim.raster[0])
+        first = time.perf_counter() - t0
         for seed in range(args.seeds):
-            sim = C.FireFightSim(load_scenario(suite), 1, "planned")
             sim.reset([seed])
             cells = site_cells(sim)
             pairs = [(a, z) for i, a in enumerate(cells) for z in cells[i + 1:]]
-            grid = GridAStar(sim.raster[0])
+            t0 = time.perf_counter()
+            grid.load(sim.raster[0])
+            loads.append(time.perf_counter() - t0)
             for a, z in pairs:
                 t0 = time.perf_counter()
                 grid.cost(a, z)
@@ -73,7 +80,8 @@ def main():
         ms = lambda v: f"{1000 * np.mean(v):.3f} / {1000 * np.max(v):.2f}"  # noqa: E731
         side = sim.raster.shape[1]
         print(f"| {suite} | {side} x {side} | {legs} | {ms(ours)} | {ms(theirs)} | "
-              f"{np.mean(theirs) / np.mean(ours_same):.0f}x | {1000 * np.mean(maps):.0f} |")
+              f"{np.mean(theirs) / np.mean(ours_same):.0f}x | {1000 * np.mean(maps):.0f} | "
+              f"{1000 * first:.1f} / {1000 * np.mean(loads):.2f} |")
 
 
 if __name__ == "__main__":
