@@ -44,8 +44,8 @@ def _octile(r0, c0, r1, c1):
 @njit(cache=True)
 def _blocked_cells(flat, words):
     """Flat indices of the nonzero cells of `flat` (uint8), skipping eight zero cells at a time via
-    `words` (the same memory as uint64): blocked cells are a few percent of the grid, and numpy's
-    flatnonzero took 0.86 ms on the small grid."""
+    `words` (the same memory as uint64): blocked cells are a few percent of the grid, so almost
+    every word is zero and is passed over in one comparison."""
     n = 0
     for sweep in range(2):  # count, then fill in ascending order
         out = np.empty(n, np.int64)
