@@ -5,14 +5,14 @@ Moves cost SIDE (70) straight and DIAG (99) diagonally (DIAG / SIDE = 1.41429 ag
 cells that touch at a corner. The octile distance is then an exact, consistent lower bound, so the
 route A* returns is a shortest one.
 
-Plain A* is slow on this grid: on open ground every staircase with the same numbers of straight
-and diagonal moves is equally short, and once an obstacle makes the true route longer than the
-octile bound, A* must expand that whole band of staircases, which on the 2500 x 2500 large grid can
-be most of a million cells. Jump-point search (Harabor and Grastien, AAAI 2011 / ICAPS 2014, the
-variant without corner cutting) keeps one canonical route per cell and puts on the heap only the
-cells where a shortest route may turn: beside an obstacle corner, or in line with the goal. A
-straight scan costs the blocked runs on three grid lines, not the cells it crosses: each row and
-column is kept as its sorted runs of blocked cells (`_runs`). A leg with a free octile staircase
+Plain A* is slow on this grid: on open ground every staircase with the same numbers of straight and
+diagonal moves is equally short, and once an obstacle makes the true route longer than the octile
+bound, A* must expand that whole band of staircases, a large part of the grid for a long leg (tcod's
+A* in `bench/bench_grid.py` shows the cost). Jump-point search (Harabor and Grastien, AAAI 2011 /
+ICAPS 2014, the variant without corner cutting) keeps one canonical route per cell and puts on the
+heap only the cells where a shortest route may turn: beside an obstacle corner, or in line with the
+goal. A straight scan costs the blocked runs on three grid lines, not the cells it crosses: each row
+and column is kept as its sorted runs of blocked cells (`_runs`). A leg with a free octile staircase
 (most of them: the two with one turn, or the one nearest the straight segment) is answered by
 walking that staircase, before any search. Diagonal rays are cut into pieces of at most 64 cells,
 each a heap node, so rays heading away from the goal wait behind better ones instead of running to
