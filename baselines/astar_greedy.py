@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from baselines.greedy import GreedyPolicy
-from baselines.grid_astar import DIAG, SIDE, GridAStar
+from baselines.grid_astar import SIDE, GridAStar, octile
 from sim_node import core as C
 
 
@@ -73,8 +73,7 @@ class AStarGreedyPolicy(GreedyPolicy):
     @staticmethod
     def octile_km(sim, a: tuple, z: tuple) -> float:
         """The grid route's length with no obstacle in the way: a lower bound on any route."""
-        dr, dc = abs(z[0] - a[0]), abs(z[1] - a[1])
-        return (DIAG * min(dr, dc) + SIDE * abs(dr - dc)) / SIDE * sim.params[C.P_CELL_KM]
+        return octile(*a, *z) / SIDE * sim.params[C.P_CELL_KM]
 
     # ------------------------------------------------------------------ decisions
     def decide(self, sim, b) -> None:

@@ -12,11 +12,10 @@ A* in `bench/bench_grid.py` shows the cost). Jump-point search (Harabor and Gras
 ICAPS 2014, the variant without corner cutting) keeps one canonical route per cell and puts on the
 heap only the cells where a shortest route may turn: beside an obstacle corner, or in line with the
 goal. A straight scan costs the blocked runs on three grid lines, not the cells it crosses: each row
-and column is kept as its sorted runs of blocked cells (`_runs`). A leg with a free octile staircase
-(most of them: the two with one turn, or the one nearest the straight segment) is answered by
-walking that staircase, before any search. Diagonal rays are cut into pieces of at most 64 cells,
-each a heap node, so rays heading away from the goal wait behind better ones instead of running to
-the grid's edge.
+and column is kept as its sorted runs of blocked cells (`_runs`). A leg for which one of the two
+single-turn octile staircases is free (most legs) is answered by walking it, before any search.
+Diagonal rays are cut into pieces of at most 64 cells, each a heap node, so rays heading away from
+the goal wait behind better ones instead of running to the grid's edge.
 
 Written by hand because the libraries pay for the whole grid on every query: tcod's A*
 (`Pathfinder`) takes 11 ms per site-to-site query on the 600 x 600 small grid and 151 ms on the
@@ -36,7 +35,7 @@ _DIRS = np.array([[-1, 0], [1, 0], [0, -1], [0, 1], [-1, -1], [-1, 1], [1, -1], 
 
 
 @njit(cache=True)
-def _octile(r0, c0, r1, c1):
+def octile(r0, c0, r1, c1):
     dr, dc = abs(r1 - r0), abs(c1 - c0)
     return DIAG * min(dr, dc) + SIDE * (max(dr, dc) - min(dr, dc))
 
@@ -223,36 +222,6 @@ def _staircase(blocked, r0, c0, r1, c1):
 
 
 @njit(cache=True)
-def _straight_line(blocked, r0, c0, r1, c1, parent):
-    """The staircase nearest the straight segment (Bresenham's: a diagonal move wherever the minor
-    coordinate advances): True when it is free, with `parent` linking its cells, else False."""
-    dr, dc = r1 - r0, c1 - c0
-    sr, sc = np.sign(dr), np.sign(dc)
-    major, minor = max(abs(dr), abs(dc)), min(abs(dr), abs(dc))
-    rows_major = abs(dr) >= abs(dc)
-    cols = blocked.shape[1]
-    r, c, done = r0, c0, 0
-    for i in range(1, major + 1):
-        diagonal = (i * minor) // major > done
-        done += diagonal
-        mr = sr if rows_major or diagonal else 0
-        mc = sc if not rows_major or diagonal else 0
-        if blocked[r + mr, c + mc] or (diagonal and (blocked[r + mr, c] or blocked[r, c + mc])):
-            return False
-        r, c = r + mr, c + mc
-    r, c = r0, c0
-    done = 0
-    for i in range(1, major + 1):  # free: link its cells for `_cells`
-        diagonal = (i * minor) // major > done
-        done += diagonal
-        nr = r + (sr if rows_major or diagonal else 0)
-        nc = c + (sc if not rows_major or diagonal else 0)
-        parent[nr * cols + nc] = r * cols + c
-        r, c = nr, nc
-    return True
-
-
-@njit(cache=True)
 def _search(blocked, runs, r0, c0, r1, c1, g, stamp, parent, gen):
     """Route cost start -> goal in SIDE units, or -1 when there is none (or an end is blocked).
     `parent` links each jump point to the one before it. A cell's `stamp` is 2 gen once this
@@ -271,11 +240,9 @@ def _search(blocked, runs, r0, c0, r1, c1, g, stamp, parent, gen):
             parent[goal] = start
         else:
             parent[corner], parent[goal] = start, corner
-        return _octile(r0, c0, r1, c1)
-    if _straight_line(blocked, r0, c0, r1, c1, parent):
-        return _octile(r0, c0, r1, c1)
+        return octile(r0, c0, r1, c1)
     keys, cells = np.empty(256, np.int64), np.empty(256, np.int64)
-    keys, cells, n = _push(keys, cells, 0, _octile(r0, c0, r1, c1) << _G_BITS | ((1 << _G_BITS) - 1), start)
+    keys, cells, n = _push(keys, cells, 0, octile(r0, c0, r1, c1) << _G_BITS | ((1 << _G_BITS) - 1), start)
     dirs = np.empty((8, 2), np.int64)
     while n > 0:
         cell, n = _pop(keys, cells, n)
@@ -321,11 +288,11 @@ def _search(blocked, runs, r0, c0, r1, c1, g, stamp, parent, gen):
             nxt = jr * cols + jc
             if stamp[nxt] == expanded:
                 continue
-            ng = g[cell] + _octile(r, c, jr, jc)
+            ng = g[cell] + octile(r, c, jr, jc)
             if stamp[nxt] == opened and g[nxt] <= ng:
                 continue
             stamp[nxt], g[nxt], parent[nxt] = opened, ng, cell
-            f = ng + _octile(jr, jc, r1, c1)
+            f = ng + octile(jr, jc, r1, c1)
             keys, cells, n = _push(keys, cells, n, f << _G_BITS | ((1 << _G_BITS) - 1 - ng), nxt)
     return -1
 
@@ -383,12 +350,10 @@ class GridAStar:
             for buffer in (self.g, self.parent, self.stamp):
                 buffer.fill(0)
             self.gen = 0
-        self.queries = 0
 
     def cost(self, start: tuple[int, int], goal: tuple[int, int]) -> int:
         """Route cost in SIDE units (one straight step = SIDE), or -1 when there is no route."""
         self.gen += 1
-        self.queries += 1
         return int(_search(self.blocked, self.runs, start[0], start[1], goal[0], goal[1], self.g, self.stamp,
                            self.parent, self.gen))
 

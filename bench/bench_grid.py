@@ -22,15 +22,10 @@ import time
 import numpy as np
 import tcod.path
 
+from baselines.astar_greedy import AStarGreedyPolicy
 from baselines.grid_astar import DIAG, SIDE, GridAStar
 from sim_node import core as C
 from sim_node.scenario import load_scenario
-
-
-def site_cells(sim) -> list[tuple[int, int]]:
-    n = sim.n_bases + sim.n_sources + sim.n_hotspots
-    rc = (sim.sites[0, :n, ::-1] / sim.params[C.P_CELL_KM]).astype(int)
-    return [tuple(v) for v in np.minimum(rc, np.array(sim.raster.shape[1:]) - 1).tolist()]
 
 
 def main():
@@ -52,7 +47,7 @@ def main():
         first = time.perf_counter() - t0
         for seed in range(args.seeds):
             sim.reset([seed])
-            cells = site_cells(sim)
+            cells = AStarGreedyPolicy.cells(sim, sim.sites[0, :sim.n_bases + sim.n_sources + sim.n_hotspots])
             pairs = [(a, z) for i, a in enumerate(cells) for z in cells[i + 1:]]
             t0 = time.perf_counter()
             grid.load(sim.raster[0])

@@ -6,6 +6,7 @@ import pytest
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from baselines.astar_greedy import AStarGreedyPolicy
 from baselines.grid_astar import DIAG, SIDE, GridAStar
 from sim_node import core as C
 from sim_node.scenario import load_scenario
@@ -76,7 +77,7 @@ def test_routes_between_sites_match_dijkstra_on_a_suite_layout():
     blocked = sim.raster[0] != 0
     assert blocked.any()
     n_sites = sim.n_bases + sim.n_sources + sim.n_hotspots
-    cells = np.minimum((sim.sites[0, :n_sites, ::-1] / sim.params[C.P_CELL_KM]).astype(int), np.array(blocked.shape) - 1)
+    cells = np.array(AStarGreedyPolicy.cells(sim, sim.sites[0, :n_sites]))
     grid = GridAStar(sim.raster[0])
     detours = 0
     for i in range(sim.n_bases + sim.n_sources):  # from each base and source
