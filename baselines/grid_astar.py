@@ -351,8 +351,16 @@ class GridAStar:
                 buffer.fill(0)
             self.gen = 0
 
+    def _check(self, **ends) -> None:
+        """The compiled search does no bounds checks: a cell off the grid must stop here."""
+        rows, cols = self.blocked.shape
+        for name, (r, c) in ends.items():
+            if not (0 <= r < rows and 0 <= c < cols):
+                raise ValueError(f"{name} cell {(r, c)} is off the {rows} x {cols} grid")
+
     def cost(self, start: tuple[int, int], goal: tuple[int, int]) -> int:
         """Route cost in SIDE units (one straight step = SIDE), or -1 when there is no route."""
+        self._check(start=start, goal=goal)
         self.gen += 1
         return int(_search(self.blocked, self.runs, start[0], start[1], goal[0], goal[1], self.g, self.stamp,
                            self.parent, self.gen))

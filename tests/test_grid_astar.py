@@ -103,3 +103,12 @@ def test_grid_reload_keeps_answers_exact():
     walled[10, 19] = 1
     grid.load(walled)
     assert grid.cost((0, 0), (19, 0)) == -1
+
+
+def test_a_cell_off_the_grid_is_refused_by_name():
+    grid = GridAStar(np.zeros((5, 8), np.uint8))
+    with pytest.raises(ValueError, match=r"goal cell \(5, 0\) is off the 5 x 8 grid"):
+        grid.cost((0, 0), (5, 0))
+    with pytest.raises(ValueError, match="start cell"):
+        grid.path((0, -1), (1, 1))
+    assert grid.cost((0, 0), (4, 7)) == 4 * DIAG + 3 * SIDE  # and the grid still answers
