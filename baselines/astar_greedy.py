@@ -35,12 +35,17 @@ class AStarGreedyPolicy(GreedyPolicy):
         self.loaded: set[int] = set()       # environments whose grid holds this episode's raster
         self.site_cells: dict[int, list] = {}
         self.legs: dict[tuple, float] = {}  # (env, cell, cell) -> km, either way round; this episode's
+        # env -> per UAV, from its last decision: grid route km (inf: none) and the water source chosen
+        self.route_km: dict[int, np.ndarray] = {}
+        self.route_source: dict[int, np.ndarray] = {}
 
     def __call__(self, sim: C.FireFightSim) -> np.ndarray:
         for b in range(sim.batch_size):
             if not sim.ei[b, C.ENV_DONE] and sim.ei[b, C.T] == 0:  # a new episode: forget the last one's routes
                 self.loaded.discard(b)
                 self.legs = {k: v for k, v in self.legs.items() if k[0] != b}
+                self.route_km.pop(b, None)
+                self.route_source.pop(b, None)
         return super().__call__(sim)
 
     def grid(self, sim, b) -> GridAStar:
@@ -78,8 +83,8 @@ class AStarGreedyPolicy(GreedyPolicy):
     # ------------------------------------------------------------------ decisions
     def decide(self, sim, b) -> None:
         super().decide(sim, b)  # Greedy's assignment
-        self.route_km = np.full(sim.n_uav, np.inf)
-        self.route_source = np.full(sim.n_uav, -1)
+        self.route_km[b] = np.full(sim.n_uav, np.inf)
+        self.route_source[b] = np.full(sim.n_uav, -1)
         assigned = np.flatnonzero(self.assignment[b] >= 0)
         if assigned.size:
             self.grid(sim, b)
@@ -106,7 +111,7 @@ class AStarGreedyPolicy(GreedyPolicy):
         src0, hot = sim.n_bases, site_cells[sim.n_bases + sim.n_sources + self.assignment[b, i]]
         back = self.leg_km(sim, b, hot, site_cells[sim.ui[b, i, C.HOME]])
         if sim.uf[b, i, C.WATER] > 0 or at_source:  # water aboard, or scooped where it arrives
-            self.route_km[i] = self.leg_km(sim, b, origin, hot) + back
+            self.route_km[b][i] = self.leg_km(sim, b, origin, hot) + back
             return
         bound = {}
         for s in usable:
@@ -121,19 +126,19 @@ class AStarGreedyPolicy(GreedyPolicy):
             d = self.leg_km(sim, b, origin, src) + self.leg_km(sim, b, src, hot)
             if d < best:
                 best, best_s = d, s
-        self.route_km[i] = best + back
-        self.route_source[i] = best_s
+        self.route_km[b][i] = best + back
+        self.route_source[b][i] = best_s
 
     def nearest_source(self, sim, b, i) -> int:
-        s = int(self.route_source[i]) if hasattr(self, "route_source") else -1
+        s = int(self.route_source[b][i]) if b in self.route_source else -1
         return s if s >= 0 else super().nearest_source(sim, b, i)
 
     def execute(self, sim, b, i, t, tmp):
         k = int(self.assignment[b, i])
         ui = sim.ui[b]
-        if k >= 0 and hasattr(self, "route_km") and not ui[i, C.AT_BASE] and (ui[i, C.TASK] < 0 or ui[i, C.DONE]):
+        if k >= 0 and b in self.route_km and not ui[i, C.AT_BASE] and (ui[i, C.TASK] < 0 or ui[i, C.DONE]):
             spend = sim.uf[b, i, C.FUEL] - sim.params[C.P_RESERVE]
-            if sim.params[C.P_FUEL_PER_KM] * self.route_km[i] > spend and sim.ui[b, i, C.AT_HOT] != k:
+            if sim.params[C.P_FUEL_PER_KM] * self.route_km[b][i] > spend and sim.ui[b, i, C.AT_HOT] != k:
                 self.assignment[b, i] = -1  # back to the pool for the next minute
                 return C.RETURN, 0  # the planned route would break the reserve: refuel first
         return super().execute(sim, b, i, t, tmp)

@@ -302,13 +302,43 @@ def test_fuel_never_negative_and_reserve_on_every_landing_under_random_commands(
     sim = C.FireFightSim(sc, 4)
     sim.reset([0, 1, 2, 3])
     gen = np.random.default_rng(0)
+    checked = 0
     while not sim.done.all() and sim.t.max() < 1500:
         cmd = np.stack([gen.integers(-1, 5, size=(4, sim.n_uav)),
                         gen.integers(0, 8, size=(4, sim.n_uav))], axis=-1)
         sim.step(cmd)
         assert (sim.uf[:, :, C.FUEL] >= 0).all()
-        landed = sim.so[:, :, C.SO_LANDED] == 1
         assert (sim.ef[:, C.LANDING_FUEL_MIN] >= 300 - 1e-6).all()
         # airborne UAVs can always still get home with the reserve
-        assert (sim.uf[:, :, C.FUEL] + 1e-6 >= 0).all() and landed.dtype == bool
+        checked += _assert_way_home_affordable(sim)
+    assert checked > 10_000  # UAV-steps in the air, each checked
     assert sim.ei[:, C.LANDINGS].sum() > 0 and sim.refusals[:, 1:].sum() > 0
+
+
+def test_way_home_stays_affordable_under_the_reference_policy():
+    """The same invariant where it is tight: the reference policy sends UAVs out to the edge of the
+    sortie rule, so some land with barely more than the 300 kg reserve."""
+    from baselines.reference import ReferencePolicy
+    from sim_node.scenario import load_scenario
+    sim = C.FireFightSim(load_scenario("dynamic-high"), 4)
+    sim.reset([0, 1, 2, 3])
+    policy = ReferencePolicy()
+    while not sim.done.all():
+        sim.step(policy(sim))
+        _assert_way_home_affordable(sim)
+    assert sim.ef[:, C.LANDING_FUEL_MIN].min() < 300 + 5  # it did fly close to the reserve
+
+
+def _assert_way_home_affordable(sim) -> int:
+    """For every UAV not at its base: fuel - e_f * (its shortest path home from where it is now, the
+    flight mode's own planner: site tables at a site, the visibility graph mid-air) >= F_reserve,
+    up to the sortie rule's rounding slack. Returns how many UAVs it checked."""
+    tmp = np.zeros((sim.wp.shape[2], 2))
+    fuel_per_km, reserve = sim.params[C.P_FUEL_PER_KM], sim.params[C.P_RESERVE]
+    airborne = np.argwhere(sim.ui[:, :, C.AT_BASE] == 0)
+    for b, i in airborne:
+        length, _ = C.plan(b, i, sim.ui[b, i, C.HOME], sim.uf, sim.ui, sim.ei, sim.geo, tmp)
+        left = sim.uf[b, i, C.FUEL] - fuel_per_km * length
+        assert left >= reserve - 2 * C.FUEL_TOL, (
+            f"env {b} UAV {i} at step {sim.t[b]}: {left:.6f} kg left on landing, home {length:.3f} km away")
+    return len(airborne)
