@@ -27,10 +27,31 @@ from uav_node import ua as UA
 TRAINING_SEED_BASE = 10**9  # SPEC §1: evaluation uses 0..N-1, validation 10000-10099
 
 
+def _seed_generator(seed) -> np.random.Generator:
+    """The generator of training layout seeds, from an int, a SeedSequence or None (OS entropy)."""
+    if seed is not None and not isinstance(seed, np.random.SeedSequence):
+        seed = np.random.SeedSequence(int(seed))
+    return np.random.Generator(np.random.PCG64(seed))
+
+
 class FlatUavEnv(ParallelEnv):
+    """Flat MAPPO's ten UAVs on one simulator (see the module docstring for spaces and rewards).
+
+    Seeding (PettingZoo/Gymnasium convention). `reset(seed=S)` plays layout seed S exactly (an
+    evaluation instance is `reset(seed=n)`, n in 0..N-1) and reseeds the stream of later unseeded
+    resets from S. `reset()` without a seed draws the next layout seed from that stream, uniformly in
+    [TRAINING_SEED_BASE, 2^63 - 1), so training never meets an evaluation (0..N-1) or validation
+    (10000-10099) seed. The stream starts from the constructor's `seed`: an int or a
+    `numpy.random.SeedSequence`; None takes fresh OS entropy, so independent instances differ. For
+    parallel workers (vector envs, processes) give each its own child, e.g.
+    `[FlatUavEnv(seed=s) for s in np.random.SeedSequence(root).spawn(n)]`: the workers play
+    different episodes, and the same root entropy replays the same ones. `self.seed_` is the layout
+    seed of the current episode.
+    """
+
     metadata = {"name": "firefight_flat_uav_v0", "render_modes": []}
 
-    def __init__(self, suite: str = "static", scenario=None, levels=None):
+    def __init__(self, suite: str = "static", scenario=None, levels=None, seed=None):
         self.scenario = scenario or load_scenario(suite)
         self.levels = levels or load_levels()
         self.caps = self.levels.capacities_for(self.scenario.name)
@@ -40,7 +61,8 @@ class FlatUavEnv(ParallelEnv):
         caps = self.caps
         self.n_src_head, self.n_hot_head = caps.ua_source_head, caps.flat_hotspot_head
         self.n_actions = self.n_src_head + 1 + self.n_hot_head + 2
-        self._seed = 0
+        self._seeds = _seed_generator(seed)  # the stream of unseeded resets' layout seeds
+        self.seed_: int | None = None
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent):
@@ -71,10 +93,13 @@ class FlatUavEnv(ParallelEnv):
         return (3, 0) if a == ns + 1 + nh else (4, 0)
 
     def reset(self, seed=None, options=None):
-        if seed is None:  # a fresh training instance: seeds >= 10^9 never meet evaluation seeds
-            seed = max(self._seed + 1, TRAINING_SEED_BASE)
-        self._seed = int(seed)
-        self.sim.reset([self._seed])
+        if seed is None:  # training: seeds >= 10^9 never meet evaluation or validation seeds
+            seed = int(self._seeds.integers(TRAINING_SEED_BASE, np.iinfo(np.int64).max, dtype=np.int64))
+        else:  # this episode is layout `seed`; later unseeded resets follow from it
+            seed = int(seed)
+            self._seeds = _seed_generator(seed)
+        self.seed_ = seed
+        self.sim.reset([seed])
         self.agents = list(self.possible_agents)
         self._target_dist = np.full(self.scenario.n_uavs, np.nan)
         obs = self._observe()
@@ -121,17 +146,23 @@ class FlatUavEnv(ParallelEnv):
             if agent in actions:
                 cmd[0, i] = self._command(i, actions[agent])
         before, targets_before = self._target_distances()
-        intensity_before = sim.hf[0, :, C.INTENSITY].copy()
+        live = sim.hf[0, :, C.INTENSITY].copy()
+        load = sim.uf[0, :, C.WATER].copy()
         sim.step(cmd)
         after, targets_after = self._target_distances()
         rewards = {}
         so, sof = sim.so[0], sim.sof[0]
         for i, agent in enumerate(self.possible_agents):
             k = so[i, C.SO_DROP_HOT]
+            # a drop counts on a hotspot still active when it lands: the simulator applies drops in
+            # UAV order, so one put out by an earlier drop of this step is not an effective drop
+            on_active = bool(k >= 0 and live[k] > sc.hotspots.safe_intensity)
+            if k >= 0:
+                live[k] = max(0.0, live[k] - sim.params[C.P_ETA] * load[i])
             # potential difference on an unchanged target only (a redirect earns nothing)
             progress = before[i] - after[i] if targets_before[i] == targets_after[i] else np.nan
             rewards[agent] = UA.reward(
-                cfg, drop_on_task=bool(k >= 0 and intensity_before[k] > sc.hotspots.safe_intensity),
+                cfg, drop_on_task=on_active,
                 scooped=bool(so[i, C.SO_SCOOPED]), fuel_kg=float(sof[i, C.SOF_FUEL]),
                 airborne=bool(sof[i, C.SOF_DIST] > 0 or not sim.ui[0, i, C.AT_BASE]), dt_s=sc.time.dt_s,
                 low_fuel=bool(so[i, C.SO_LOW_FUEL]), nofly_entries=int(so[i, C.SO_NOFLY]),
