@@ -7,8 +7,9 @@ Single-decision latency = mean per-step decision time x the method's decision in
 §5.6): Greedy and A*+Greedy decide every 6 steps (their `decide`, the minute's assignment and
 route planning, is timed; the per-step sortie state machine is the UAVs' own and is not);
 the hierarchy's levels decide every 1, 2 and 6 steps, so its interval is taken as 1 step and the
-per-step time is all levels' decisions (SPEC §4). A*+Greedy does all its grid work inside its timed
-decisions (indexing the episode's raster, every A* search), so nothing is left out of its figure.
+per-step time is all levels' decisions (docs/assumptions.md, 'Latency'). A*+Greedy does all its
+grid work inside its timed decisions (indexing the episode's raster, every A* search), so nothing is
+left out of its figure.
 Each method first runs one untimed episode (seed 1000000), so numba's loading of compiled code is
 not counted. Wall-clock times on a shared machine: compare rows measured in the same run.
 """
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from firefight.methods import make_method
+from evaluation.methods import make_method
 from sim_node.scenario import load_scenario
 
 PAPER_MS = {  # Table 15 as the text gives it (small -> large; medium not given)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from firefight.methods import make_method
+from evaluation.methods import make_method, parse_method
 from sim_node.scenario import load_scenario
 
 # columns first in rows.csv; every metric key follows in its `firefight sim --json` order
@@ -54,6 +54,8 @@ def run_one(task: tuple) -> dict:
 
 def evaluate(methods: list[str], seeds: list[int], *, suite: str | None = None, scenario_path: str | None = None,
              workers: int | None = None, progress: bool = True) -> list[dict]:
+    for m in methods:
+        parse_method(m)  # a bad method spec fails here, once, with its clear error (MethodError)
     spec = (suite, scenario_path)
     _scenario(spec)  # a broken scenario fails here, once, with its clear error
     tasks = [(spec, m, s) for m in methods for s in seeds]

@@ -68,7 +68,9 @@ def _grouped(ax, groups, methods, values, ylabel, title):
     ax.grid(axis="y", alpha=0.3)
 
 
-def plot_all(root: str | Path) -> list[str]:
+def plot_all(root: str | Path, figures: dict | None = None) -> list[str]:
+    """Draw every figure the folder has data for; returns the paths written. If `figures` is a dict,
+    each Figure drawn is also put there under its file name (e.g. "fig5_cost.png"), for inspection."""
     root = Path(root)
     suites = _load(root)
     methods = _methods(suites)
@@ -79,6 +81,8 @@ def plot_all(root: str | Path) -> list[str]:
         fig.tight_layout()
         fig.savefig(path)
         written.append(str(path))
+        if figures is not None:
+            figures[name] = fig
 
     if "static" in suites:
         rows = suites["static"]

@@ -1,4 +1,5 @@
-"""`firefight`: the command line. Subcommands call the simulator and methods; nothing imports this."""
+"""`firefight`: the command line. Subcommands call the simulator, the method registry
+(`evaluation/methods.py`) and the evaluation; no package imports this one."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import json
 import sys
 import time
 
+from evaluation.methods import known_methods
 from hierarchy.config import LevelsError
 from sim_node.scenario import SUITES, ScenarioError, load_scenario
 
@@ -37,11 +39,11 @@ def _print_metrics(m: dict) -> None:
 
 
 def cmd_sim(args) -> int:
-    from firefight.methods import UnknownMethod, make_method
+    from evaluation.methods import MethodError, make_method
     scenario = load_scenario(path=args.scenario) if args.scenario else load_scenario(args.suite)
     try:
         method = make_method(args.method, scenario)
-    except UnknownMethod as e:
+    except MethodError as e:
         print(f"firefight sim: {e}", file=sys.stderr)
         return 2
     steps = args.render_steps or []
@@ -68,17 +70,22 @@ def cmd_eval(args) -> int:
 
     from evaluation.harness import evaluate, parse_seeds, write_rows
     from evaluation.table import render_table
-    from firefight.methods import METHODS
+    from evaluation.methods import MethodError, parse_method
     try:
         seeds = parse_seeds(args.runs, args.seeds, args.seeds_file)
     except (ValueError, OSError) as e:
         print(f"firefight eval: {e}", file=sys.stderr)
         return 2
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    unknown = [m for m in methods if m.split("=", 1)[0] not in METHODS]
-    if unknown:
-        print(f"firefight eval: unknown method(s) {', '.join(unknown)}; known: {', '.join(METHODS)}", file=sys.stderr)
+    if not methods:
+        print("firefight eval: --methods names no method", file=sys.stderr)
         return 2
+    for m in methods:
+        try:
+            parse_method(m)
+        except MethodError as e:
+            print(f"firefight eval: {e}", file=sys.stderr)
+            return 2
     suite = None if args.scenario else args.suite
     rows = evaluate(methods, seeds, suite=suite, scenario_path=args.scenario, workers=args.workers,
                     progress=not args.quiet)
@@ -157,7 +164,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--suite", choices=SUITES, default="static")
     p.add_argument("--scenario", metavar="FILE", help="your own scenario YAML (may `extends:` a suite)")
     p.add_argument("--seed", type=_seed, default=0)
-    p.add_argument("--method", default="reference")
+    p.add_argument("--method", default="reference", metavar="NAME[=VALUE]",
+                   help=f"the method to run, one of: {known_methods()} (evaluation/methods.py)")
     p.add_argument("--json", metavar="FILE", help="write the metrics as JSON")
     p.add_argument("--trace", metavar="FILE", help="write the per-step trajectory as JSON lines")
     p.add_argument("--render", metavar="PNG", help="draw the map at the end (and at --render-steps)")
@@ -166,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("eval", help="methods x suite x seeds in parallel: rows.csv and table.md")
     p.add_argument("--suite", choices=SUITES, default="static")
     p.add_argument("--scenario", metavar="FILE", help="your own scenario YAML instead of --suite")
-    p.add_argument("--methods", default="reference,scripted", help="comma-separated method names")
+    p.add_argument("--methods", default="reference,scripted", help="comma-separated method specs (as --method of sim)")
     seeds = p.add_mutually_exclusive_group()
     seeds.add_argument("--runs", type=int, help="seeds 0..N-1 (the evaluation seeds)")
     seeds.add_argument("--seeds", help="e.g. 1000-1049 or 3,5,8")
@@ -184,7 +192,8 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(func=cmd_diff)
     p = sub.add_parser("spaces", help="observation, head and critic sizes of every level")
     p.add_argument("--capacities", metavar="FILE", help="a levels.yaml (default: the shipped one)")
-    p.add_argument("--suite", default="static", help="apply that suite's capacity block (e.g. scale-large)")
+    p.add_argument("--suite", choices=SUITES, default="static",
+                   help="apply that suite's capacity block (e.g. scale-large)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_spaces)
     args = parser.parse_args(argv)

@@ -31,16 +31,18 @@ STATUS_COLORS = {  # one colour per task; blue = water legs, purple/magenta = fi
 CMAP = colormaps["YlOrRd"]
 
 
-def render_episode(result: EpisodeResult, path: str, steps: list[int]) -> list[str]:
-    """Write the map at the final step to `path`, and one `<stem>_tNNNN<suffix>` per step in `steps`."""
+def render_episode(result: EpisodeResult, path: str, steps: list[int], figures: list | None = None) -> list[str]:
+    """Write the map at the final step to `path`, and one `<stem>_tNNNN<suffix>` per step in `steps`.
+    If `figures` is a list, each Figure drawn is appended to it (in the order of the paths returned)
+    and kept rather than cleared, for inspection."""
     if result.history is None:
         raise ValueError("render_episode needs an episode run with record=True")
     ep = _Episode(result)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    written = [_draw(ep, ep.T, out)]
+    written = [_draw(ep, ep.T, out, keep=figures)]
     for s in sorted({min(max(int(s), 0), ep.T) for s in steps}):  # clip to the episode
-        written.append(_draw(ep, s, out.with_name(f"{out.stem}_t{s:04d}{out.suffix}"), marker=True))
+        written.append(_draw(ep, s, out.with_name(f"{out.stem}_t{s:04d}{out.suffix}"), marker=True, keep=figures))
     return written
 
 
@@ -81,7 +83,7 @@ def _scale_bar_km(side: float) -> float:
     return max(m * e for m in (1, 2.5, 5) if m * e <= side / 5)
 
 
-def _draw(ep: _Episode, s: int, path: Path, marker: bool = False) -> str:
+def _draw(ep: _Episode, s: int, path: Path, marker: bool = False, keep: list | None = None) -> str:
     fig = Figure(figsize=(14, 7.5), dpi=110)
     FigureCanvasAgg(fig)
     ax = fig.add_axes([0.035, 0.07, 0.45, 0.84])
@@ -103,7 +105,10 @@ def _draw(ep: _Episode, s: int, path: Path, marker: bool = False) -> str:
                  f"(step {s}/{ep.T}){end} | drops {ep.n_drops[s]} | water {ep.water_t[s]:.0f} t | "
                  f"fuel {ep.fuel_t[s]:.2f} t | active hotspots {int(ep.active[s])}/{appeared}", fontsize=12)
     fig.savefig(path)
-    fig.clf()
+    if keep is None:
+        fig.clf()
+    else:
+        keep.append(fig)
     return str(path)
 
 

@@ -28,12 +28,56 @@ def test_sim_runs_every_suite(tmp_path, suite, capsys):
     assert "mission_time_min" in capsys.readouterr().out
 
 
-def test_render_writes_the_map_and_the_chosen_steps(tmp_path):
-    png = tmp_path / "map.png"
-    assert main(["sim", "--suite", "static", "--seed", "0", "--render", str(png),
-                 "--render-steps", "10,60"]) == 0
-    for p in (png, tmp_path / "map_t0010.png", tmp_path / "map_t0060.png"):
-        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 20_000
+def test_render_writes_the_map_and_the_chosen_steps(tmp_path, monkeypatch):
+    import matplotlib.image as mpimg
+    import numpy as np
+
+    import sim_node.render as render
+
+    figures = []
+    draw = render.render_episode
+    monkeypatch.setattr(render, "render_episode", lambda *a, **k: draw(*a, figures=figures, **k))
+    png, trace, js = tmp_path / "map.png", tmp_path / "t.jsonl", tmp_path / "m.json"
+    assert main(["sim", "--suite", "static", "--seed", "0", "--render", str(png), "--render-steps", "10,60",
+                 "--trace", str(trace), "--json", str(js)]) == 0
+    m = json.loads(js.read_text())
+    lines = [json.loads(x) for x in trace.read_text().splitlines()]
+    layout, steps = lines[0], lines[1:]
+    T = m["steps"]
+    frames = [(png, T), (tmp_path / "map_t0010.png", 10), (tmp_path / "map_t0060.png", 60)]
+    assert len(figures) == len(frames)
+    for (p, s), fig in zip(frames, figures):
+        img = mpimg.imread(p)
+        assert img.shape == (825, 1540, 4)  # 14 x 7.5 in at 110 dpi
+        assert img[..., :3].std() > 0.05 and len(np.unique(img[::4, ::4, :3].reshape(-1, 3), axis=0)) > 50
+        title = fig._suptitle.get_text()
+        assert f"static | seed 0 | reference | t = {s * 10 / 60:.1f} min (step {s}/{T})" in title
+        ax, zoom, time_ax = fig.axes[:3]
+        assert ax.get_xlabel() == "x [km]" and ax.get_ylabel() == "y [km]"
+        assert ax.get_xlim() == pytest.approx((-2.0, 102.0))  # the whole 100 km map
+        assert zoom.get_title() == "fire zoom (intensity labels)"
+        # UAV markers where the trace puts the UAVs at step s (step 0: at their bases)
+        uavs = [c for c in ax.collections if c.get_zorder() == 7][0].get_offsets()
+        want = (np.column_stack([steps[s - 1]["uav_x"], steps[s - 1]["uav_y"]]) if s else
+                np.array(layout["bases"])[layout["uav_home"]])
+        np.testing.assert_allclose(uavs, want, atol=1e-9)
+        # one drop star per drop so far
+        drops = sum(d >= 0 for st in steps[:s] for d in st["drops"])
+        stars = [c for c in ax.collections if c.get_zorder() == 5]
+        assert (len(stars[0].get_offsets()) if stars else 0) == drops
+        assert f"drops {drops} |" in title
+        # the time panel: aggregate intensity of every step, as the trace has it, and a marker at s
+        t_min, agg = time_ax.lines[0].get_data()
+        assert len(agg) == T + 1
+        np.testing.assert_allclose(agg[1:], [sum(st["intensity"]) for st in steps], rtol=1e-9)
+        np.testing.assert_allclose(t_min, np.arange(T + 1) * 10 / 60)
+        markers = [ln for ln in time_ax.lines[1:] if ln.get_linestyle() == "--"]
+        assert (s != T) == bool(markers) and all(ln.get_xdata()[0] == pytest.approx(s / 6) for ln in markers)
+    # the final frame: every hotspot out (the run finished), drawn as an x
+    assert not m["timed_out"]
+    out = [c for c in figures[0].axes[0].collections if c.get_zorder() == 6]
+    assert [len(c.get_offsets()) for c in out] == [0, len(layout["hotspots"])]
+    assert m["drops"] == sum(d >= 0 for st in steps for d in st["drops"])
 
 
 def test_bad_scenario_file_is_a_clear_error(tmp_path, capsys):
@@ -46,7 +90,65 @@ def test_bad_scenario_file_is_a_clear_error(tmp_path, capsys):
 
 def test_unknown_method_is_a_clear_error(capsys):
     assert main(["sim", "--method", "nope"]) == 2
-    assert "unknown method 'nope'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.startswith("firefight sim: unknown method 'nope'; known: reference, greedy,") and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("command", ["sim", "eval"])
+@pytest.mark.parametrize("spec", ["greedy=3", "scripted=", "reference=out/model"])
+def test_a_value_for_a_method_that_takes_none_is_a_clear_error(tmp_path, command, spec, capsys):
+    argv = (["sim", "--method", spec] if command == "sim" else
+            ["eval", "--methods", f"reference,{spec}", "--runs", "1", "--out", str(tmp_path / "ev"), "--quiet"])
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    name = spec.split("=")[0]
+    assert err == f"firefight {command}: method {name!r} takes no argument, got {spec!r}; write just {name!r}\n"
+    assert not (tmp_path / "ev").exists()  # refused before anything ran
+
+
+def test_a_method_can_declare_a_value(monkeypatch):
+    """How a learned policy (`hmappo=DIR`) will plug in: its entry names the value it needs."""
+    from evaluation import methods as registry
+
+    seen = []
+    monkeypatch.setitem(registry.METHODS, "needs_dir", registry.Method(
+        lambda scenario, value: seen.append((scenario, value)) or "built", value="DIR"))
+    assert registry.make_method("needs_dir=out/model", "SC") == "built" and seen == [("SC", "out/model")]
+    assert registry.parse_method("greedy") == ("greedy", None)
+    assert "needs_dir=DIR" in registry.known_methods()
+    for spec in ("needs_dir", "needs_dir="):
+        with pytest.raises(registry.BadMethodValue, match=r"method 'needs_dir' needs an argument: needs_dir=DIR"):
+            registry.parse_method(spec)
+    with pytest.raises(registry.MethodError, match="unknown method 'hmappo'"):
+        registry.parse_method("hmappo=out/model")
+
+
+def test_spaces_refuses_an_unknown_suite(capsys):
+    with pytest.raises(SystemExit) as err:
+        main(["spaces", "--suite", "bogus"])
+    out = capsys.readouterr()
+    assert err.value.code == 2 and "invalid choice: 'bogus'" in out.err and "scale-large" in out.err
+    assert out.out == ""  # no sizes printed
+    assert main(["spaces", "--suite", "scale-large", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["suite"] == "scale-large"
+
+
+def test_no_package_imports_the_command_line():
+    """`firefight/` imports the rooms; none of them (nor the benchmarks) imports it."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    offenders = []
+    rooms = [d for d in root.iterdir() if d.is_dir() and not d.name.startswith(".")
+             and d.name not in ("firefight", "tests", "out")]
+    for path in sorted(p for d in rooms for p in d.rglob("*.py")):
+        rel = path.relative_to(root)
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
+            offenders += [f"{rel}:{node.lineno} {n}" for n in names if n == "firefight" or n.startswith("firefight.")]
+    assert not offenders
 
 
 @pytest.mark.parametrize("argv, expected", [

@@ -5,7 +5,7 @@ import json
 import pytest
 
 from evaluation.harness import evaluate, parse_seeds, read_rows
-from firefight import methods as registry
+from evaluation import methods as registry
 from firefight.cli import main
 
 
@@ -49,7 +49,7 @@ def test_a_failing_method_gives_a_failed_row_not_a_crash(monkeypatch):
         b.scenario = scenario
         return b
 
-    monkeypatch.setitem(registry.METHODS, "broken", make)
+    monkeypatch.setitem(registry.METHODS, "broken", registry.Method(make))
     rows = evaluate(["broken"], [0, 1, 2], suite="static", workers=1, progress=False)
     assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
     assert "RuntimeError: planner diverged" in rows[1]["error"]
@@ -74,17 +74,78 @@ def test_seed_errors(tmp_path):
     with pytest.raises(ValueError, match="not a range"):
         parse_seeds(None, "9-3", None)
     assert main(["eval", "--methods", "nope", "--runs", "1", "--out", str(tmp_path)]) == 2
+    with pytest.raises(registry.BadMethodValue, match="method 'greedy' takes no argument"):
+        evaluate(["reference", "greedy=fast"], [0], suite="static", workers=1, progress=False)
 
 
-def test_plot_draws_the_figures_from_eval_folders(tmp_path):
+def test_plot_draws_the_figures_from_eval_folders(tmp_path, monkeypatch):
+    import matplotlib.image as mpimg
+    import numpy as np
+
+    import evaluation.plots as plots
+
+    methods = ["greedy", "scripted"]
+    rows = {}
     for suite in ("static", "dynamic-low", "scale-small"):
-        assert main(["eval", "--suite", suite, "--methods", "greedy,scripted", "--runs", "2",
+        assert main(["eval", "--suite", suite, "--methods", ",".join(methods), "--runs", "3",  # median != mean
                      "--out", str(tmp_path / suite), "--quiet", "--workers", "1"]) == 0
+        rows[suite] = read_rows(tmp_path / suite / "rows.csv")
+        assert [r["status"] for r in rows[suite]] == ["ok"] * 6
     lat = {"scale": [{"method": "greedy", "suite": "scale-small", "single_decision_ms": 0.05, "paper_ms": 0.05}],
            "replanning": [{"method": "greedy", "suite": "dynamic-low", "replan_ms": [0.04, 0.06]}]}
     (tmp_path / "latency.json").write_text(json.dumps(lat))
+    figs = {}
+    draw = plots.plot_all
+    monkeypatch.setattr(plots, "plot_all", lambda root: draw(root, figures=figs))
     assert main(["plot", str(tmp_path)]) == 0
-    for name in ("fig5_cost", "fig10_radar", "fig7_dynamic", "fig9_scale", "fig8_latency", "fig6_replanning"):
-        png = tmp_path / f"{name}.png"
-        assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size > 10_000, name
+    sizes = {"fig5_cost": (550, 990), "fig10_radar": (770, 770), "fig7_dynamic": (550, 990),
+             "fig9_scale": (550, 990), "fig8_latency": (550, 990), "fig6_replanning": (550, 990)}  # inches x 110 dpi
+    assert sorted(figs) == sorted(f"{n}.png" for n in sizes)
+    for name, (h, w) in sizes.items():
+        img = mpimg.imread(tmp_path / f"{name}.png")
+        assert img.shape == (h, w, 4), name
+        assert img[..., :3].std() > 0.02 and len(np.unique(img[::2, ::2, :3].reshape(-1, 3), axis=0)) > 20, name
+
+    def stat(suite, m, key, how):
+        return how([r[key] for r in rows[suite] if r["method"] == m])
+
+    def bars(ax):  # every bar's height, method by method (one bar container per method)
+        assert [c.get_label() for c in ax.containers] == methods
+        return [p.get_height() for c in ax.containers for p in c]
+
+    def ticks(ax):
+        return [t.get_text() for t in ax.get_xticklabels()]
+
+    # Fig. 5: the weighted J terms per method, medians over the static seeds
+    ax = figs["fig5_cost.png"].axes[0]
+    assert ax.get_title().startswith("Cost decomposition") and ax.get_yscale() == "log"
+    assert ticks(ax) == ["0.4 J_time", "0.4 J_fire", "0.2 J_cost"]
+    terms = (("J_time", .4), ("J_fire", .4), ("J_cost", .2))
+    assert bars(ax) == pytest.approx([w * stat("static", m, k, np.median) for m in methods for k, w in terms])
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == methods
+    # Figs. 7 and 9: mean containment, one group per suite present
+    for name, suite, group in (("fig7_dynamic.png", "dynamic-low", "low"), ("fig9_scale.png", "scale-small", "small")):
+        ax = figs[name].axes[0]
+        assert ticks(ax) == [group] and ax.get_ylabel() == "mean containment (%)"
+        assert bars(ax) == pytest.approx([stat(suite, m, "containment_pct", np.mean) for m in methods])
+    # Fig. 10: one closed polygon per method, each spoke scaled by its largest value
+    ax = figs["fig10_radar.png"].axes[0]
+    assert ax.name == "polar" and [ln.get_label() for ln in ax.lines] == methods
+    keys = (("mission_time_min", np.mean), ("burned_area_km2", np.mean), ("idle_ratio", np.mean), ("J", np.median))
+    raw = np.array([[stat("static", m, k, how) for k, how in keys] for m in methods])
+    top = raw.max(axis=0)
+    top[top == 0] = 1.0
+    for ln, r in zip(ax.lines, raw / top):
+        np.testing.assert_allclose(ln.get_ydata(), np.r_[r, r[:1]])
+    assert ticks(ax)[0].startswith("completion time (min)\nmax ")
+    # Fig. 8: measured and paper latency at the scale given
+    ax = figs["fig8_latency.png"].axes[0]
+    assert [(ln.get_label(), list(ln.get_xdata()), list(ln.get_ydata())) for ln in ax.lines] == \
+        [("greedy", [0], [0.05]), ("greedy, paper", [0], [0.05])]
+    assert ax.get_yscale() == "log" and ticks(ax) == ["small", "medium", "large"]
+    # Fig. 6: one box per (method, suite) with replanning times; its median line at the median
+    ax = figs["fig6_replanning.png"].axes[0]
+    assert ticks(ax) == ["greedy\nlow"] and ax.get_title() == "Replanning computation time (cf. Fig. 6)"
+    assert any(list(ln.get_ydata()) == pytest.approx([0.05, 0.05]) for ln in ax.lines)
+    assert (tmp_path / "summary.md").read_text().count("| greedy |") == 3
     assert main(["plot", str(tmp_path / "nowhere")]) == 2

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 
@@ -22,11 +23,37 @@ def test_greedy_choice_on_two_uavs_three_hotspots(tmp_path):
     sim = sim_on(sc, lay, flight_mode="direct")
     g = GreedyPolicy()
     cmd = g(sim)
+    score = _documented_scores(sim, idle=[0, 1])
+    assert score == pytest.approx([0.85, 0.629, 0.804], abs=1e-3)
+    assert np.argsort(-score).tolist() == [0, 2, 1]
     assert g.assignment[0].tolist() == [0, 2]
-    s = 0.3 * (1 - 10 / (100 * math.sqrt(2)))
-    assert 0.85 > 0.525 + s > 0.35 + s
     # both go for water first (empty tanks), to the nearest usable source
     assert cmd[0].tolist() == [[C.GOTO_WATER, 0], [C.GOTO_WATER, 0]]
+
+
+@pytest.mark.parametrize("i_near, chosen", [(3000.0, 1), (2800.0, 0)])
+def test_greedy_score_trades_intensity_against_distance(tmp_path, i_near, chosen):
+    """One idle UAV at (0, 0), two hotspots: H0 the hotter (4000) but 99 km away, H1 10 km away.
+    By intensity alone H0 wins, by distance alone H1; the weighted score turns at I1 ~ 2921:
+    I1 = 3000: H0 0.7 + 0.3*(1 - 99/141.42) = 0.790 < H1 0.525 + 0.3*(1 - 10/141.42) = 0.804;
+    I1 = 2800: H1 0.490 + 0.279 = 0.769 < H0 0.790. The one UAV goes to the top-scored hotspot."""
+    sc = tiny(tmp_path, n_uav=1, n_hot=2)
+    lay = layout(sc, [[0, 0]], [[5, 5]], [[99, 0], [10, 0]], [4000.0, i_near])
+    sim = sim_on(sc, lay, flight_mode="direct")
+    score = _documented_scores(sim, idle=[0])
+    assert int(np.argmax(score)) == chosen and abs(score[0] - score[1]) > 0.01
+    g = GreedyPolicy()
+    g(sim)
+    assert g.assignment[0].tolist() == [chosen]
+
+
+def _documented_scores(sim, idle):
+    """The score of the module docstring, from env 0's state: 0.7*I/I_max + 0.3*(1 - d/d_max), d
+    from each hotspot to its nearest idle UAV, d_max the map diagonal (every hotspot free)."""
+    hf, uf = sim.hf[0], sim.uf[0]
+    d = np.hypot(hf[:, C.HX][:, None] - uf[idle, C.UX][None], hf[:, C.HY][:, None] - uf[idle, C.UY][None])
+    i = hf[:, C.INTENSITY]
+    return 0.7 * i / i.max() + 0.3 * (1 - d.min(axis=1) / (math.sqrt(2) * sim.scenario.map.side_km))
 
 
 def test_greedy_sortie_drops_and_frees_the_uav(tmp_path):
@@ -46,7 +73,7 @@ def test_greedy_sortie_drops_and_frees_the_uav(tmp_path):
 
 def test_greedy_flies_direct_and_records_decision_times():
     sc = load_scenario("static")
-    from firefight.methods import make_method
+    from evaluation.methods import make_method
     m = make_method("greedy", sc)
     r = m.run(1).metrics
     assert r["flight_mode"] == "direct" and r["drops"] > 0 and r["refused_commands"] == 0

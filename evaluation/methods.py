@@ -1,0 +1,140 @@
+"""Method registry: a method spec -> something that runs one seeded episode.
+
+`firefight sim --method NAME[=VALUE]`, `firefight eval --methods M1,M2,...` and the benchmarks
+look methods up here, so a new method is one entry in `METHODS`. A spec is `NAME` or `NAME=VALUE`;
+each entry says whether its method takes a value (e.g. a learned policy, `hmappo=DIR`, will take
+the folder of its exported model) and how help and errors name it. A value given to a method that
+takes none, or missing for one that needs one, is an error (`BadMethodValue`), never silently
+dropped.
+
+Each factory takes the scenario (and the value, for a method that takes one) and returns an object
+with `name`, `flight_mode` and `run(seed, trace=None, record=False) -> EpisodeResult`.
+
+This module lives in `evaluation/`, not in the command-line package `firefight/`, so that no
+package imports the command line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+
+class SimPolicyMethod:
+    """A sim-level policy (commands straight to the simulator), e.g. `reference`."""
+
+    def __init__(self, scenario, policy):
+        self.scenario, self.policy = scenario, policy
+        self.name, self.flight_mode = policy.name, policy.flight_mode
+
+    def run(self, seed, trace=None, record=False):
+        from sim_node.episode import run_episode
+        return run_episode(self.scenario, seed, self.policy, trace=trace, record=record)
+
+
+class HierarchyRun:
+    """The three-level hierarchy (CCA -> BA -> UA) with one policy per level."""
+
+    def __init__(self, scenario, make_method):
+        from hierarchy.env import HierarchicalEnv
+        self.env = HierarchicalEnv(scenario)
+        self.method = make_method(self.env.caps)
+        self.name, self.flight_mode = self.method.name, self.method.flight_mode
+
+    def run(self, seed, trace=None, record=False):
+        from hierarchy.runner import run_hierarchy
+        return run_hierarchy(self.env, self.method, seed, trace=trace, record=record)
+
+
+def _reference(scenario):
+    from baselines.reference import ReferencePolicy
+    return SimPolicyMethod(scenario, ReferencePolicy())
+
+
+def _greedy(scenario):
+    from baselines.greedy import GreedyPolicy
+    return SimPolicyMethod(scenario, GreedyPolicy())
+
+
+def _astar_greedy(scenario):
+    from baselines.astar_greedy import AStarGreedyPolicy
+    return SimPolicyMethod(scenario, AStarGreedyPolicy())
+
+
+def _scripted(scenario):
+    from hierarchy.runner import scripted
+    return HierarchyRun(scenario, scripted)
+
+
+def _random(scenario):
+    from hierarchy.runner import random_masked
+    return HierarchyRun(scenario, random_masked)
+
+
+@dataclass(frozen=True)
+class Method:
+    """One registry entry.
+
+    `factory(scenario)` builds the method, or `factory(scenario, value)` when `value` names the
+    value the method requires (shown as `NAME=<value>` in help and errors, e.g. "DIR"); `value=None`
+    means the method takes no value.
+    """
+
+    factory: Callable
+    value: str | None = None
+    help: str = ""
+
+    @property
+    def takes_value(self) -> bool:
+        return self.value is not None
+
+
+METHODS: dict[str, Method] = {
+    "reference": Method(_reference, help="a sim-level rule (not from the paper), planned flight"),
+    "greedy": Method(_greedy, help="the paper's Greedy baseline (§5.3), direct flight"),
+    "astar_greedy": Method(_astar_greedy, help="the paper's A*+Greedy baseline (§5.3), planned flight"),
+    "scripted": Method(_scripted, help="the three-level hierarchy with scripted policies"),
+    "random": Method(_random, help="the three-level hierarchy with masked random policies"),
+}
+
+
+class MethodError(ValueError):
+    """A method spec that names no method, or gives it a wrong value; the message says which."""
+
+
+class UnknownMethod(MethodError):
+    pass
+
+
+class BadMethodValue(MethodError):
+    pass
+
+
+def known_methods() -> str:
+    """The registry's specs as help and error messages show them: `greedy, ..., hmappo=DIR`."""
+    return ", ".join(f"{n}={e.value}" if e.takes_value else n for n, e in METHODS.items())
+
+
+def parse_method(spec: str) -> tuple[str, str | None]:
+    """`NAME` or `NAME=VALUE` -> (name, value or None), checked against the registry (no scenario
+    needed, so a command can check every spec before it runs anything)."""
+    name, eq, value = spec.strip().partition("=")
+    name = name.strip()
+    if name not in METHODS:
+        raise UnknownMethod(f"unknown method {name!r}; known: {known_methods()}")
+    entry = METHODS[name]
+    if not entry.takes_value:
+        if eq:
+            raise BadMethodValue(f"method {name!r} takes no argument, got {spec.strip()!r}; "
+                                 f"write just {name!r}")
+        return name, None
+    if not value.strip():
+        raise BadMethodValue(f"method {name!r} needs an argument: {name}={entry.value}")
+    return name, value.strip()
+
+
+def make_method(spec: str, scenario):
+    """Build the method a spec names for `scenario`; raises `MethodError` on a bad spec."""
+    name, value = parse_method(spec)
+    entry = METHODS[name]
+    return entry.factory(scenario, value) if entry.takes_value else entry.factory(scenario)
