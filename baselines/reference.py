@@ -22,8 +22,8 @@ from sim_node import core as C
 
 @njit(cache=True)
 def _reference_kernel(prm, uf, ui, hf, hi, sf, ei, geo, n_uav, n_src, n_hot, out):
-    site_dist = geo[10]
-    tmp = np.zeros((geo[4].shape[1] + 2, 2))
+    site_dist = geo.site_dist
+    tmp = np.zeros((geo.gdist.shape[1] + 2, 2))
     for b in range(uf.shape[0]):
         n_bases = ei[b, C.N_BASES]
         hot0 = n_bases + n_src  # site index of hotspot 0
@@ -114,7 +114,7 @@ def _no_hotspot_affordable(b, i, home, hot0, spend, prm, uf, ui, hf, hi, ei, geo
         if hi[b, k, C.PRESENT] == 0 or hf[b, k, C.INTENSITY] <= prm[C.P_I_SAFE]:
             continue
         length, n = C.plan(b, i, hot0 + k, uf, ui, ei, geo, tmp)
-        if prm[C.P_FUEL_PER_KM] * (length + geo[10][b, hot0 + k, home]) <= spend:
+        if prm[C.P_FUEL_PER_KM] * (length + geo.site_dist[b, hot0 + k, home]) <= spend:
             return False
     return True
 

@@ -14,7 +14,7 @@ import numba
 _ROOT = Path(__file__).resolve().parent.parent
 _KERNEL_FILES = ("sim_node/core.py", "sim_node/geometry.py", "sim_node/rng.py", "sim_node/view.py", "uav_node/ua.py",
                  "base_node/ba.py", "command_center_node/cca.py", "baselines/reference.py",
-                 "baselines/grid_astar.py")
+                 "baselines/grid_astar.py", "hierarchy/slots.py", "hierarchy/centralised.py")
 
 
 def _kernel_cache_dir() -> str:

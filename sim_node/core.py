@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -28,7 +29,7 @@ from sim_node import geometry, rng
 from sim_node.layout import ZONE_VERTICES, Layout, sample_layout
 from sim_node.scenario import Scenario
 
-# --- macro-actions (SPEC §2; commands are (kind, target) per UAV) --------------------------------
+# --- macro-actions (docs/assumptions.md, 'Macro-actions'; commands are (kind, target) per UAV) ---
 CONTINUE = -1
 GOTO_WATER = 0   # target: water source index
 SCOOP = 1
@@ -55,7 +56,7 @@ STATUS_NAMES = ("standby", "to_water", "scooping", "to_hotspot", "at_hotspot", "
 (ST_STANDBY, ST_TO_WATER, ST_SCOOPING, ST_TO_HOTSPOT, ST_AT_HOTSPOT, ST_RETURNING, ST_HOLDING,
  ST_FAILED, ST_REPAIRING) = range(9)
 
-# --- event causes (SPEC §1) --------------------------------------------------------------------
+# --- event causes (paper §4.4; docs/assumptions.md, 'Events') ----------------------------------
 EVENT_NAMES = ("new_hotspot", "uav_failure", "low_fuel", "spread_rate")
 EV_NEW, EV_FAIL, EV_FUEL, EV_RATE = range(4)
 
@@ -94,6 +95,23 @@ SOF_FUEL, SOF_DIST = range(2)
 N_PARAMS = 34
 FUEL_TOL = 1e-6  # kg; rounding slack in the sortie fuel rule
 ARRIVE_TOL_KM = 1e-9
+
+
+class Geo(NamedTuple):
+    """One batch's airspace and site path tables, passed to the kernels as one argument (numba
+    takes a named tuple and reads its fields by name). Sites are bases, then sources, then hotspots."""
+    infl: np.ndarray        # (B, P, V, 2) no-fly polygons inflated by one cell
+    poly_n: np.ndarray      # (B, P) vertices per polygon
+    nodes: np.ndarray       # (B, NN, 2) visibility-graph nodes (inflated vertices)
+    node_ok: np.ndarray     # (B, NN) node usable (not inside another polygon)
+    gdist: np.ndarray       # (B, NN, NN) shortest node-to-node distance
+    gnxt: np.ndarray        # (B, NN, NN) next node on that path
+    sites: np.ndarray       # (B, NS, 2) site positions
+    site_see: np.ndarray    # (B, NS, NN) site sees node (distance, inf if not)
+    site_node: np.ndarray   # (B, NS, NN) site -> node -> ... shortest distance
+    site_first: np.ndarray  # (B, NS, NN) first node on that path
+    site_dist: np.ndarray   # (B, NS, NS) shortest flight distance between sites
+    site_clear: np.ndarray  # (B, NS, NS) the straight line between two sites is clear
 
 
 def pack_params(sc: Scenario) -> np.ndarray:
@@ -167,8 +185,7 @@ def plan(b, i, target_site, uf, ui, ei, geo, out_wp):
 
     Sites are bases, then sources, then hotspots. From a site the tables built at reset answer;
     from mid-air (an interrupted flight, a failure) the visibility graph is queried."""
-    (infl, poly_n, nodes, node_ok, gdist, gnxt, sites, site_see, site_node, site_first,
-     site_dist, site_clear) = geo
+    sites = geo.sites
     tx = sites[b, target_site, 0]
     ty = sites[b, target_site, 1]
     x = uf[b, i, UX]
@@ -179,11 +196,11 @@ def plan(b, i, target_site, uf, ui, ei, geo, out_wp):
         return math.hypot(tx - x, ty - y), 1
     a = site_of(b, i, ui, ei[b, N_BASES], ei[b, N_SOURCES])
     if a >= 0:
-        return geometry.site_path(a, target_site, sites[b], nodes[b], ei[b, N_NODES], gnxt[b],
-                                  site_see[b], site_node[b], site_first[b], site_dist[b],
-                                  site_clear[b], out_wp)
-    return geometry.shortest_path(x, y, tx, ty, infl[b], poly_n[b], ei[b, N_POLY], nodes[b],
-                                  node_ok[b], ei[b, N_NODES], gdist[b], gnxt[b], out_wp)
+        return geometry.site_path(a, target_site, sites[b], geo.nodes[b], ei[b, N_NODES], geo.gnxt[b],
+                                  geo.site_see[b], geo.site_node[b], geo.site_first[b],
+                                  geo.site_dist[b], geo.site_clear[b], out_wp)
+    return geometry.shortest_path(x, y, tx, ty, geo.infl[b], geo.poly_n[b], ei[b, N_POLY], geo.nodes[b],
+                                  geo.node_ok[b], ei[b, N_NODES], geo.gdist[b], geo.gnxt[b], out_wp)
 
 
 @njit(cache=True)
@@ -229,7 +246,7 @@ def check_command(b, i, kind, target, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_u
             return R_BUSY, False, target, 0
     home = ui[b, i, HOME]
     n_bases = ei[b, N_BASES]
-    site_dist = geo[10]
+    site_dist = geo.site_dist
     usable = uf[b, i, FUEL] - prm[P_RESERVE] + FUEL_TOL  # fuel a sortie may still spend
     n = 0
     if kind == GOTO_WATER:
@@ -626,9 +643,9 @@ class FireFightSim:
         self.site_first = np.zeros((B, NS, NN), np.int64)
         self.site_dist = np.zeros((B, NS, NS))
         self.site_clear = np.zeros((B, NS, NS), np.bool_)
-        self.geo = (self.infl, self.poly_n, self.nodes, self.node_ok, self.gdist, self.gnxt,
-                    self.sites, self.site_see, self.site_node, self.site_first, self.site_dist,
-                    self.site_clear)
+        self.geo = Geo(self.infl, self.poly_n, self.nodes, self.node_ok, self.gdist, self.gnxt,
+                       self.sites, self.site_see, self.site_node, self.site_first, self.site_dist,
+                       self.site_clear)
         self.wp = np.zeros((B, N, NN + 2, 2))
         self.raster = np.zeros((B, G, G), np.uint8)
         self.poly_box = np.zeros((B, P, 4))  # x0, x1, y0, y1 of each polygon
