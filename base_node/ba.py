@@ -19,34 +19,41 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from hierarchy.slots import hotspot_order
 from sim_node import core as C
 
-
-@njit(cache=True)
-def _less(pa, ia, da, pb, ib, db):
-    """Slot order: descending priority, then descending intensity, then ascending distance."""
-    if pa != pb:
-        return pa > pb
-    if ia != ib:
-        return ia > ib
-    return da < db
+# observation layout: per hotspot slot, per UAV slot, per source slot, then the base status
+HOT_W, UAV_W, SRC_W, STATUS_W = 4, 5, 3, 3
+UAV_DX, UAV_DY, UAV_FUEL, UAV_WATER, UAV_STATUS = range(UAV_W)
+SRC_DX, SRC_DY, SRC_Q = range(SRC_W)
 
 
-@njit(cache=True)
-def hotspot_order(ids, priority, intensity, dist):
-    """Sort hotspot ids in place by the paper's slot order (insertion sort: at most a few dozen)."""
-    for a in range(1, ids.shape[0]):
-        k = ids[a]
-        c = a - 1
-        while c >= 0 and _less(priority[k], intensity[k], dist[k], priority[ids[c]],
-                               intensity[ids[c]], dist[ids[c]]):
-            ids[c + 1] = ids[c]
-            c -= 1
-        ids[c + 1] = k
+def offsets(n_hot_obs: int, n_uav_obs: int, n_src_obs: int) -> tuple[int, int, int, int]:
+    """Where the hotspot, UAV, source and base-status groups start in the observation."""
+    uav = HOT_W * n_hot_obs
+    src = uav + UAV_W * n_uav_obs
+    return 0, uav, src, src + SRC_W * n_src_obs
 
 
 @njit(cache=True)
-def ba_features(j, assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_uav, n_src, n_hot, side,
+def end_tasks(b, j, assigned, tasks, task_drops, prm, ui, hf, hi, n_uav):
+    """BA j's tasks that are over, cleared in `tasks` (its own record, by UAV id). A task is one
+    sortie: it ends with that UAV's drop (its drop count rose past `task_drops`), when the hotspot
+    is out, when the CCA moved the hotspot to another base before the UAV set off, or on a failure."""
+    for i in range(n_uav):
+        k = tasks[i]
+        if ui[b, i, C.HOME] != j or k < 0:
+            continue
+        out = hi[b, k, C.PRESENT] == 0 or hf[b, k, C.INTENSITY] <= prm[C.P_I_SAFE]
+        dropped = ui[b, i, C.UAV_DROPS] > task_drops[i]
+        on_its_way = ui[b, i, C.TASK] == C.GOTO_HOTSPOT and ui[b, i, C.TARGET] == k
+        moved = assigned[k] != j and not on_its_way
+        if out or dropped or moved or ui[b, i, C.FAILED] != 0:
+            tasks[i] = -1
+
+
+@njit(cache=True)
+def ba_features(b, j, assigned, tasks, prm, uf, ui, hf, hi, sf, sites, n_uav, n_src, n_hot, side,
                 i_norm, t_frac, n_hot_obs, n_uav_obs, n_src_obs, obs, mask, uav_slot, hot_slot,
                 pending):
     """BA j's observation into obs, mask into mask (N_j + K_j), slot -> UAV id / hotspot id, and
@@ -54,13 +61,11 @@ def ba_features(j, assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_uav, n_src, 
 
     `assigned[k]` is the CCA's base for hotspot k (-1 none); `tasks[i]` the hotspot UAV i is tasked
     with (-1 none). Returns (available UAVs, pending hotspots)."""
-    b = 0
     obs[:] = 0.0
     mask[:] = False
     uav_slot[:] = -1
     hot_slot[:] = -1
     pending[:] = False
-    sites = geo[6]
     bx = sites[b, j, 0]
     by = sites[b, j, 1]
     # hotspots this base is in charge of
@@ -88,10 +93,10 @@ def ba_features(j, assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_uav, n_src, 
     for s in range(min(n, n_hot_obs)):
         k = ids[s]
         hot_slot[s] = k
-        obs[4 * s + 0] = (hf[b, k, C.HX] - bx) / side
-        obs[4 * s + 1] = (hf[b, k, C.HY] - by) / side
-        obs[4 * s + 2] = hf[b, k, C.INTENSITY] / i_norm
-        obs[4 * s + 3] = hi[b, k, C.PRIORITY] / 10.0
+        obs[HOT_W * s + 0] = (hf[b, k, C.HX] - bx) / side
+        obs[HOT_W * s + 1] = (hf[b, k, C.HY] - by) / side
+        obs[HOT_W * s + 2] = hf[b, k, C.INTENSITY] / i_norm
+        obs[HOT_W * s + 3] = hi[b, k, C.PRIORITY] / 10.0
         if not tasked[k]:
             mask[n_uav_obs + s] = True
             pending[s] = True
@@ -111,21 +116,21 @@ def ba_features(j, assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_uav, n_src, 
             key_dist[i] = np.hypot(uf[b, i, C.UX] - bx, uf[b, i, C.UY] - by)
     mine = mine[:m]
     hotspot_order(mine, key_avail, key_fuel, key_dist)  # same comparator: desc, desc, asc
-    o = 4 * n_hot_obs
+    o = HOT_W * n_hot_obs
     n_avail = 0
     for s in range(min(m, n_uav_obs)):
         i = mine[s]
         uav_slot[s] = i
-        obs[o + 5 * s + 0] = (uf[b, i, C.UX] - bx) / side
-        obs[o + 5 * s + 1] = (uf[b, i, C.UY] - by) / side
-        obs[o + 5 * s + 2] = uf[b, i, C.FUEL] / prm[C.P_FUEL_CAP]
-        obs[o + 5 * s + 3] = uf[b, i, C.WATER] / prm[C.P_WATER_CAP]
-        obs[o + 5 * s + 4] = ui[b, i, C.STATUS] / 8.0
+        obs[o + UAV_W * s + UAV_DX] = (uf[b, i, C.UX] - bx) / side
+        obs[o + UAV_W * s + UAV_DY] = (uf[b, i, C.UY] - by) / side
+        obs[o + UAV_W * s + UAV_FUEL] = uf[b, i, C.FUEL] / prm[C.P_FUEL_CAP]
+        obs[o + UAV_W * s + UAV_WATER] = uf[b, i, C.WATER] / prm[C.P_WATER_CAP]
+        obs[o + UAV_W * s + UAV_STATUS] = ui[b, i, C.STATUS] / 8.0
         if key_avail[i] > 0:
             mask[s] = True
             n_avail += 1
     # local sources, nearest to the base first
-    o = 4 * n_hot_obs + 5 * n_uav_obs
+    o = HOT_W * n_hot_obs + UAV_W * n_uav_obs
     src = np.arange(n_src)
     sd = np.zeros(n_src)
     for s in range(n_src):
@@ -133,10 +138,10 @@ def ba_features(j, assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_uav, n_src, 
     order = src[np.argsort(sd, kind="mergesort")]
     for s in range(min(n_src, n_src_obs)):
         k = order[s]
-        obs[o + 3 * s + 0] = (sf[b, k, 0] - bx) / side
-        obs[o + 3 * s + 1] = (sf[b, k, 1] - by) / side
-        obs[o + 3 * s + 2] = sf[b, k, 2]
-    o = 4 * n_hot_obs + 5 * n_uav_obs + 3 * n_src_obs
+        obs[o + SRC_W * s + SRC_DX] = (sf[b, k, 0] - bx) / side
+        obs[o + SRC_W * s + SRC_DY] = (sf[b, k, 1] - by) / side
+        obs[o + SRC_W * s + SRC_Q] = sf[b, k, 2]
+    o = HOT_W * n_hot_obs + UAV_W * n_uav_obs + SRC_W * n_src_obs
     obs[o + 0] = n_avail / n_uav_obs
     obs[o + 1] = n_pending / n_hot_obs
     obs[o + 2] = t_frac
@@ -146,15 +151,17 @@ def ba_features(j, assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_uav, n_src, 
 
 
 @njit(cache=True)
-def ba_features_all(assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_bases, n_uav, n_src, n_hot, side,
-                    i_norm, t_frac, n_hot_obs, n_uav_obs, n_src_obs, obs, mask, uav_slot, hot_slot, pending,
-                    counts):
-    """Every BA's observation in one call (the in-process runner; a base node calls ba_features)."""
-    for j in range(n_bases):
-        counts[j, 0], counts[j, 1] = ba_features(j, assigned, tasks, prm, uf, ui, hf, hi, sf, geo, n_uav,
-                                                 n_src, n_hot, side, i_norm, t_frac, n_hot_obs, n_uav_obs,
-                                                 n_src_obs, obs[j], mask[j], uav_slot[j], hot_slot[j],
-                                                 pending[j])
+def ba_features_rows(envs, bases, assigned, tasks, prm, uf, ui, hf, hi, sf, sites, n_uav, n_src, n_hot,
+                     side, i_norm, t_frac, n_hot_obs, n_uav_obs, n_src_obs, obs, mask, uav_slot,
+                     hot_slot, pending, counts):
+    """ba_features for many (environment, base) rows in one call (the batched path); `assigned`
+    and `tasks` are per environment, `t_frac` per environment."""
+    for r in range(envs.shape[0]):
+        b, j = envs[r], bases[r]
+        counts[r, 0], counts[r, 1] = ba_features(b, j, assigned[b], tasks[b], prm, uf, ui, hf, hi, sf,
+                                                 sites, n_uav, n_src, n_hot, side, i_norm, t_frac[b],
+                                                 n_hot_obs, n_uav_obs, n_src_obs, obs[r], mask[r],
+                                                 uav_slot[r], hot_slot[r], pending[r])
 
 
 def scripted_logits(obs: np.ndarray, mask: np.ndarray, n_uav_obs: int) -> np.ndarray:
@@ -162,30 +169,40 @@ def scripted_logits(obs: np.ndarray, mask: np.ndarray, n_uav_obs: int) -> np.nda
     most urgent first): straight there if it carries water, else by way of the best lake."""
     logits = np.full(mask.shape, -1e9, np.float32)
     n_hot_obs = mask.shape[1] - n_uav_obs
-    n_src_obs = (obs.shape[1] - 4 * n_hot_obs - 5 * n_uav_obs - 3) // 3
+    n_src_obs = (obs.shape[1] - HOT_W * n_hot_obs - UAV_W * n_uav_obs - STATUS_W) // SRC_W
+    _, o_uav, o_src, _ = offsets(n_hot_obs, n_uav_obs, n_src_obs)
     for r in range(obs.shape[0]):
         hot = np.flatnonzero(mask[r, n_uav_obs:])
         uav = np.flatnonzero(mask[r, :n_uav_obs])
         if hot.size == 0 or uav.size == 0:
             continue
         h = hot[0]
-        hx, hy = obs[r, 4 * h], obs[r, 4 * h + 1]
-        u = obs[r, 4 * n_hot_obs:4 * n_hot_obs + 5 * n_uav_obs].reshape(n_uav_obs, 5)[uav]
-        o = 4 * n_hot_obs + 5 * n_uav_obs
-        src = obs[r, o:o + 3 * n_src_obs].reshape(n_src_obs, 3)
-        src = src[src[:, 2] > 0]  # padded slots have quality 0
-        direct = np.hypot(u[:, 0] - hx, u[:, 1] - hy)
+        hx, hy = obs[r, HOT_W * h], obs[r, HOT_W * h + 1]
+        u = obs[r, o_uav:o_src].reshape(n_uav_obs, UAV_W)[uav]
+        src = obs[r, o_src:o_src + SRC_W * n_src_obs].reshape(n_src_obs, SRC_W)
+        src = src[src[:, SRC_Q] > 0]  # padded slots have quality 0
+        direct = np.hypot(u[:, UAV_DX] - hx, u[:, UAV_DY] - hy)
         via = np.full(len(uav), np.inf)
         if len(src):
-            via = (np.hypot(u[:, 0, None] - src[None, :, 0], u[:, 1, None] - src[None, :, 1])
-                   + np.hypot(src[None, :, 0] - hx, src[None, :, 1] - hy)).min(axis=1)
-        cost = np.where(u[:, 3] > 0, direct, via)
+            via = (np.hypot(u[:, UAV_DX, None] - src[None, :, SRC_DX], u[:, UAV_DY, None] - src[None, :, SRC_DY])
+                   + np.hypot(src[None, :, SRC_DX] - hx, src[None, :, SRC_DY] - hy)).min(axis=1)
+        cost = np.where(u[:, UAV_WATER] > 0, direct, via)
         logits[r, uav[np.argmin(cost)]] = 0.0
         logits[r, n_uav_obs + h] = 0.0
     return logits
 
 
-def reward(cfg, r_cca: float, intensity_drop: float, idle_uavs: int) -> float:
+def reward_weights(cfg) -> np.ndarray:
+    """levels.yaml rewards.ba packed for reward_of."""
+    return np.array([cfg.alpha, cfg.w_comp, cfg.w_idle, cfg.comp_scale])
+
+
+@njit(cache=True)
+def reward_of(w, r_cca, intensity_drop, idle_uavs):
     """Paper §3.5: alpha * R_CCA + (1 - alpha) * (w_comp * sum dI / comp_scale - w_idle * |idle|)."""
-    local = cfg.w_comp * intensity_drop / cfg.comp_scale - cfg.w_idle * idle_uavs
-    return cfg.alpha * r_cca + (1.0 - cfg.alpha) * local
+    local = w[1] * intensity_drop / w[3] - w[2] * idle_uavs
+    return w[0] * r_cca + (1.0 - w[0]) * local
+
+
+def reward(cfg, r_cca: float, intensity_drop: float, idle_uavs: int) -> float:
+    return reward_of(reward_weights(cfg), r_cca, intensity_drop, idle_uavs)

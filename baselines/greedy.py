@@ -1,4 +1,4 @@
-"""Greedy (paper §5.3; SPEC §4): a rule assignment every minute, direct flight.
+"""Greedy (paper §5.3; docs/assumptions.md, 'The baselines'): a rule assignment every minute, direct flight.
 
 Every `decision_steps` (6 = 1 min) the assignment is recalculated: each active hotspot without a UAV
 scores `0.7 * I_k / I_max + 0.3 * (1 - d_k / d_max)`, where I_max is the largest active intensity

@@ -1,11 +1,13 @@
-"""Observation and mask building for one benchmark step, from messages (issue 3's budget).
+"""Observation and mask building from messages, per agent, for one benchmark step.
 
-    python bench/bench_levels.py [--steps 200] [--seed 0]
+    python bench/bench_levels.py [--steps 200] [--seed 0] [--repeat 3]
 
-Records the world-state messages of a scripted static episode, then, per recorded step, times
-(a) `WorldView.update` from the decoded message and (b) building every observation and mask the
-step needs: 1 CCA, 3 BAs and 10 UAs (all levels decide at a step that is a multiple of 6).
-JSON decoding is timed apart (transport). One core. Goal: (a) + (b) <= 100 us per step.
+Runs a scripted static episode through the bus (hierarchy/env.py), where every agent (1 CCA, 3 BAs,
+10 UAs) keeps its own world view rebuilt from messages, as the ROS nodes do, and times:
+  (a) every agent taking in the step's world state (a second set of 14 agents, reset from the same
+      layout, is fed each world state, so the intake is timed alone);
+  (b) each level's observations and masks at the steps that level decides (`env.observe`).
+JSON decoding of the world state is timed apart (transport; each node decodes its own copy). One core.
 """
 
 from __future__ import annotations
@@ -14,65 +16,55 @@ import argparse
 import os
 import time
 
-import numpy as np
-
 from firefight_msgs_json import WorldState, decode, encode
 from hierarchy.env import LEVELS, HierarchicalEnv
-from hierarchy.runner import scripted, select
+from hierarchy.runner import scripted
 from sim_node.scenario import load_scenario
-
-
-def record(env, method, seed, steps):
-    env.reset(seed)
-    worlds, states = [], []
-    while not env.done and len(worlds) < steps:
-        worlds.append(encode(next(m for m in env.log.messages if isinstance(m, WorldState))))
-        states.append((env.assigned.copy(), env.tasks.copy(), env.base_avail.copy()))
-        for level in LEVELS:
-            acts = {}
-            for t in env.observe(level):
-                logits, _ = method.policies[level](t.obs[None], t.mask[None], None)
-                acts[t.agent] = None if t.null else select(t, np.asarray(logits)[0], env.caps, None)[0]
-            env.act(level, acts)
-    return worlds, states
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    env = HierarchicalEnv(load_scenario("static"))
-    worlds, states = record(env, scripted(env.caps), args.seed, args.steps)
-    t_decode = t_view = t_obs = 0.0
+    sc = load_scenario("static")
+    env, shadow = HierarchicalEnv(sc), HierarchicalEnv(sc)
+    method = scripted(env.caps)
+    env.use(method.policies, method.greedy)
+    agents = [a for lv in LEVELS for a in shadow.agents[lv]]
+    t_decode = t_intake = 0.0
+    t_obs = {lv: 0.0 for lv in LEVELS}
     n = 0
     for _ in range(args.repeat):
-        env.view.load(env.layout_msg)
-        for raw, (assigned, tasks, avail) in zip(worlds, states):
-            env.assigned[:], env.tasks[:], env.base_avail[:] = assigned, tasks, avail
+        env.reset(args.seed)
+        for a in agents:
+            a.reset(env.host.layout)
+        while not env.done and env.t < args.steps:
+            world = env.host.world
+            raw = encode(world)
             t0 = time.perf_counter()
-            msg = decode(raw, WorldState)
+            decode(raw, WorldState)
             t1 = time.perf_counter()
-            env.view.update(msg)
-            t2 = time.perf_counter()
-            env._observe_cca()
-            env._observe_ba()
-            env._observe_ua()
-            t3 = time.perf_counter()
+            for a in agents:
+                a.receive(world)
             t_decode += t1 - t0
-            t_view += t2 - t1
-            t_obs += t3 - t2
+            t_intake += time.perf_counter() - t1
+            for level in LEVELS:
+                t0 = time.perf_counter()
+                turns = env.observe(level)
+                t_obs[level] += time.perf_counter() - t0
+                env.act(level, {t.agent: env.agents[level][t.agent].choose(t) for t in turns})
             n += 1
     us = 1e6 / n
-    total = (t_view + t_obs) * us
-    print(f"static seed {args.seed}, {len(worlds)} recorded steps x {args.repeat}, one core:")
-    print(f"  JSON decode of the world state      {t_decode * us:7.1f} us (transport, not counted)")
-    print(f"  WorldView.update from the message   {t_view * us:7.1f} us")
-    print(f"  1 CCA + 3 BA + 10 UA obs and masks  {t_obs * us:7.1f} us")
-    print(f"  per step, from messages             {total:7.1f} us ({'meets' if total <= 100 else 'MISSES'} goal 100 us)")
+    print(f"static seed {args.seed}, {n // args.repeat} steps x {args.repeat}, one core, mean per step:")
+    print(f"  JSON decode of the world state, one node  {t_decode * us:7.1f} us (transport, not counted)")
+    print(f"  14 agents take in the world state         {t_intake * us:7.1f} us")
+    for lv, label in (("cca", "1 CCA, every 6th step"), ("ba", "3 BAs, every 2nd step"), ("ua", "10 UAs, every step")):
+        print(f"  {label:<22} obs and masks      {t_obs[lv] * us:7.1f} us")
+    print(f"  all agents, from messages                 {(t_intake + sum(t_obs.values())) * us:7.1f} us")
 
 
 if __name__ == "__main__":

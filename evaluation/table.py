@@ -1,6 +1,6 @@
 """table.md from rows: mean +- std and median [IQR] per metric and method (paper Table 11 layout).
 
-A suite's containment is the mean of its runs' (SPEC §1). Failed rows are counted and left out of
+A suite's containment is the mean of its runs' (docs/assumptions.md, 'Metric definitions'). Failed rows are counted and left out of
 the statistics. One timed-out run has J in the thousands, hence the median and IQR beside the mean.
 """
 

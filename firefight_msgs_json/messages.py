@@ -1,4 +1,4 @@
-"""The messages the levels exchange (SPEC §5, paper §3.3.1), one typed struct each, as JSON.
+"""The messages the levels exchange (paper §3.3.1; docs/interfaces.md), one typed struct each, as JSON.
 
 Every message starts with the same envelope: `schema` (its name), `version`, `sender`, `boot_id`
 (increases across restarts of the sender), `seq` (per sender) and `step` (the simulation step it
@@ -16,7 +16,7 @@ from typing import Annotated, ClassVar
 
 import msgspec
 
-VERSION = 1
+VERSION = 2  # 2: BaTask carries the drop count at tasking; a BaSummary at every BA decision
 
 NonNegInt = Annotated[int, msgspec.Meta(ge=0)]
 Index = Annotated[int, msgspec.Meta(ge=-1)]  # -1 = none
@@ -94,12 +94,15 @@ class CcaAssignment(Envelope, kw_only=True):
 
 
 class BaTask(Envelope, kw_only=True):
-    """Base -> one of its UAVs: the hotspot it is to suppress (-1: none), complete each time."""
+    """Base -> one of its UAVs at every BA decision: the hotspot it is to suppress (-1: none),
+    complete each time, with the UAV's drop count when the task was given (the task ends with the
+    next drop), so the last message alone restores the task on either side of the link."""
     SCHEMA: ClassVar[str] = "firefight/ba_task"
     episode_id: str
     base: NonNegInt
     uav: NonNegInt
     hotspot: Index
+    drops_at_tasking: NonNegInt
 
 
 class UavCommand(Envelope, kw_only=True):
@@ -124,8 +127,9 @@ class UavStatus(Envelope, kw_only=True):
 
 
 class BaSummary(Envelope, kw_only=True):
-    """Base -> command centre every 60 s, and at once when it has hotspots no UAV can take
-    (paper §3.3.1: the BA reports its resource state so the CCA can reassign)."""
+    """Base -> command centre at every BA decision, so the CCA always knows which summaries are
+    due: the base's resource state, and the hotspots it cannot serve for want of an available UAV
+    (paper §3.3.1: the BA reports so the CCA can reassign; empty when it can serve them all)."""
     SCHEMA: ClassVar[str] = "firefight/ba_summary"
     episode_id: str
     base: NonNegInt

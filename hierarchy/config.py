@@ -12,6 +12,14 @@ import msgspec
 import yaml
 
 DEFAULT = Path(__file__).with_name("levels.yaml")
+# docs/assumptions.md, 'Seeds': evaluation uses layout seeds 0..N-1 and validation 10000-10099, so
+# training draws from [10^9, 2^63): no training episode ever meets either
+TRAINING_SEED_BASE = 10**9
+
+
+def training_seed(rng) -> int:
+    """The next training layout seed from a numpy Generator."""
+    return int(rng.integers(TRAINING_SEED_BASE, 2**63 - 1, dtype="int64"))
 PosInt = Annotated[int, msgspec.Meta(ge=1)]
 NonNeg = Annotated[float, msgspec.Meta(ge=0)]
 
@@ -42,7 +50,7 @@ class Capacities(_S):
     flat_sources: PosInt
     flat_hotspot_head: PosInt
 
-    # observation and head sizes (paper §3.2; SPEC §2)
+    # observation and head sizes (paper §3.2; docs/spaces.md)
     @property
     def cca_obs(self) -> int:
         return 4 * self.hotspots + 3 * self.bases + self.uavs * (self.bases + 3) + 3 * self.sources + 1

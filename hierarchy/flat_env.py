@@ -17,14 +17,11 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from hierarchy.config import load_levels
+from hierarchy.config import load_levels, training_seed
 from sim_node import core as C
 from sim_node.metrics import episode_metrics
 from sim_node.scenario import load_scenario
 from uav_node import ua as UA
-
-
-TRAINING_SEED_BASE = 10**9  # SPEC §1: evaluation uses 0..N-1, validation 10000-10099
 
 
 def _seed_generator(seed) -> np.random.Generator:
@@ -94,7 +91,7 @@ class FlatUavEnv(ParallelEnv):
 
     def reset(self, seed=None, options=None):
         if seed is None:  # training: seeds >= 10^9 never meet evaluation or validation seeds
-            seed = int(self._seeds.integers(TRAINING_SEED_BASE, np.iinfo(np.int64).max, dtype=np.int64))
+            seed = training_seed(self._seeds)
         else:  # this episode is layout `seed`; later unseeded resets follow from it
             seed = int(seed)
             self._seeds = _seed_generator(seed)
@@ -115,7 +112,7 @@ class FlatUavEnv(ParallelEnv):
             obs = np.zeros(caps.flat_obs)
             mask = np.zeros(UA.N_MACRO + self.n_src_head + self.n_hot_head, np.bool_)
             ua_src = np.zeros(caps.ua_sources, np.int64)
-            UA.flat_features(i, sim.params, sim.uf, sim.ui, sim.hf, sim.hi, sim.sf, sim.ei, sim.geo, tmp,
+            UA.flat_features(0, i, sim.params, sim.uf, sim.ui, sim.hf, sim.hi, sim.sf, sim.ei, sim.geo, tmp,
                              sim.n_uav, sim.n_sources, sim.n_hotspots, sc.map.side_km,
                              self.levels.normalisation.intensity, caps.ua_sources, caps.ua_neighbours,
                              caps.ua_source_head, caps.flat_hotspots, caps.flat_sources,

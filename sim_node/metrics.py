@@ -1,4 +1,4 @@
-"""Episode metrics, one definition for every method (SPEC §1; paper §2.3 for J and containment).
+"""Episode metrics, one definition for every method (paper §2.3 for J and containment; docs/assumptions.md, 'Metric definitions').
 
 Keys are snake_case and carry their unit. Definitions the paper does not give are ours and listed in
 docs/assumptions.md: response time, idle ratio, effective drop, the dynamic containment denominator.

@@ -1,10 +1,10 @@
 """The world as messages: what the simulator sends, and an agent's view rebuilt from it.
 
 `layout_message` and `world_message` turn a simulator environment into the EpisodeLayout and
-WorldState messages (SPEC §5). `WorldView` is the receiving side: a batch-of-1 FireFightSim whose
-arrays are filled only from those messages, so the agents' observation builders and action masks
-run the very code (`core.check_command`) the simulator judges commands with. Hotspots enter the
-view as they appear in world states; nothing about future arrivals is sent.
+WorldState messages (docs/interfaces.md). `WorldView` is the receiving side: a batch-of-1
+FireFightSim whose arrays are filled only from those messages, so the agents' observation builders
+and action masks run the very code (`core.check_command`) the simulator judges commands with.
+Hotspots enter the view as they appear in world states; nothing about future arrivals is sent.
 """
 
 from __future__ import annotations
@@ -110,30 +110,18 @@ class WorldView(C.FireFightSim):
             raise ViewError(f"{msg.SCHEMA}: field `$.uav_x` has {len(msg.uav_x)} UAVs, scenario has {self.n_uav}")
         if msg.step < self.step_seen:
             raise ViewError(f"{msg.SCHEMA}: field `$.step` went back from {self.step_seen} to {msg.step}")
-        ids = np.asarray(msg.hotspot_id, np.int64)
-        task, target = np.asarray(msg.uav_task, np.int64), np.asarray(msg.uav_target, np.int64)
-        at_source, at_hot = np.asarray(msg.uav_at_source, np.int64), np.asarray(msg.uav_at_hotspot, np.int64)
-        field, i = _first_misfit(ids, task, target, at_source, at_hot, self.home, self.n_sources, self.n_hotspots)
+        uav_f, uav_i, ids, hot_f, hot_i = _world_arrays(msg)
+        task, target = uav_i[:, 0], uav_i[:, 1]
+        at_source, at_hot = uav_i[:, 5], uav_i[:, 6]
+        field, i = _apply_world(self.uf[0], self.ui[0], self.hf[0], self.hi[0], uav_f, uav_i, ids, hot_f, hot_i,
+                                self.home, self.n_sources, self.n_hotspots)
         if field >= 0:
             name = _MISFIT_FIELDS[field]
             value = (ids if field <= 1 else (target if field == 4 else (at_source if field == 2 else at_hot)))[i]
             raise ViewError(f"{msg.SCHEMA}: field `$.{name}[{i}]` is {value}, which does not fit "
                             f"(capacity {self.n_hotspots} hotspots, {self.n_sources} sources; ids unique; "
                             f"a target matches its task)")
-        uf, ui = self.uf[0], self.ui[0]
-        uf[:, C.UX], uf[:, C.UY] = msg.uav_x, msg.uav_y
-        uf[:, C.FUEL], uf[:, C.WATER] = msg.uav_fuel, msg.uav_water
-        ui[:, C.TASK], ui[:, C.TARGET], ui[:, C.DONE] = task, target, msg.uav_done
-        ui[:, C.FAILED], ui[:, C.AT_BASE] = msg.uav_failed, msg.uav_at_base
-        ui[:, C.AT_SOURCE], ui[:, C.AT_HOT] = at_source, at_hot
-        ui[:, C.STATUS] = msg.uav_status
-        ui[:, C.UAV_DROPS] = msg.uav_drops
-        hf, hi = self.hf[0], self.hi[0]
-        hi[:, C.PRESENT] = 0
-        hi[ids, C.PRESENT] = 1
-        hf[ids, C.HX], hf[ids, C.HY] = msg.hotspot_x, msg.hotspot_y
-        hf[ids, C.INTENSITY] = msg.hotspot_intensity
-        hi[ids, C.PRIORITY], hi[ids, C.APPEAR_STEP] = msg.hotspot_priority, msg.hotspot_appear_step
+        hf = self.hf[0]
         site = self.n_bases + self.n_sources + ids
         new = site[~self.known[site]]
         if new.size:
@@ -147,7 +135,53 @@ class WorldView(C.FireFightSim):
         self.step_seen = msg.step
 
 
+# the view's columns each world-state field fills, in _world_arrays' order
+_UAV_F = np.array([C.UX, C.UY, C.FUEL, C.WATER])
+_UAV_I = np.array([C.TASK, C.TARGET, C.DONE, C.FAILED, C.AT_BASE, C.AT_SOURCE, C.AT_HOT, C.STATUS, C.UAV_DROPS])
+_HOT_F = np.array([C.HX, C.HY, C.INTENSITY])
+_HOT_I = np.array([C.PRIORITY, C.APPEAR_STEP])
+_last_world: list = [None, None]
+
+
+def _world_arrays(msg: WorldState):
+    """The world state's lists as arrays, converted once per message: in one process every agent
+    receives the same message object (a one-entry cache keyed by identity)."""
+    if _last_world[0] is not msg:
+        _last_world[1] = (
+            np.array([msg.uav_x, msg.uav_y, msg.uav_fuel, msg.uav_water], np.float64).T,
+            np.array([msg.uav_task, msg.uav_target, msg.uav_done, msg.uav_failed, msg.uav_at_base,
+                      msg.uav_at_source, msg.uav_at_hotspot, msg.uav_status, msg.uav_drops], np.int64).T,
+            np.array(msg.hotspot_id, np.int64),
+            np.array([msg.hotspot_x, msg.hotspot_y, msg.hotspot_intensity], np.float64).T.reshape(-1, 3),
+            np.array([msg.hotspot_priority, msg.hotspot_appear_step], np.int64).T.reshape(-1, 2))
+        _last_world[0] = msg
+    return _last_world[1]
+
+
 _MISFIT_FIELDS = ("hotspot_id", "hotspot_id", "uav_at_source", "uav_at_hotspot", "uav_target")
+
+
+@njit(cache=True)
+def _apply_world(uf, ui, hf, hi, uav_f, uav_i, ids, hot_f, hot_i, home, n_src, n_hot):
+    """Check the message's indices (_first_misfit), and only if they all fit write its arrays into
+    the view's (one environment's uf, ui, hf, hi). Returns _first_misfit's (field, index)."""
+    field, i = _first_misfit(ids, uav_i[:, 0], uav_i[:, 1], uav_i[:, 5], uav_i[:, 6], home, n_src, n_hot)
+    if field >= 0:
+        return field, i
+    for u in range(uf.shape[0]):
+        for c in range(_UAV_F.shape[0]):
+            uf[u, _UAV_F[c]] = uav_f[u, c]
+        for c in range(_UAV_I.shape[0]):
+            ui[u, _UAV_I[c]] = uav_i[u, c]
+    hi[:, C.PRESENT] = 0
+    for r in range(ids.shape[0]):
+        k = ids[r]
+        hi[k, C.PRESENT] = 1
+        for c in range(_HOT_F.shape[0]):
+            hf[k, _HOT_F[c]] = hot_f[r, c]
+        for c in range(_HOT_I.shape[0]):
+            hi[k, _HOT_I[c]] = hot_i[r, c]
+    return -1, -1
 
 
 @njit(cache=True)

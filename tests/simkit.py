@@ -76,20 +76,20 @@ def step(sim, *per_uav):
 STEP_KM = 500 * 10 / 3600  # benchmark cruise speed x dt
 
 
-def hierarchy_step(env, method, rngs=None):
-    """One step of the hierarchy, yielding (level, turns) before each level acts; greedy unless
-    per-level generators are given."""
+def hierarchy_step(env):
+    """One step of the hierarchy, yielding (level, turns) before each level acts; each agent
+    chooses with the policy `env.use` gave it."""
     from hierarchy.env import LEVELS
-    from hierarchy.runner import select
     for level in LEVELS:
         turns = env.observe(level)
         yield level, turns
-        acts = {}
-        for t in turns:
-            if t.null:
-                acts[t.agent] = None
-                continue
-            logits, _ = method.policies[level](t.obs[None], t.mask[None], None)
-            rng = None if (rngs is None or method.greedy) else rngs[level]
-            acts[t.agent], _ = select(t, np.asarray(logits)[0], env.caps, rng)
-        env.act(level, acts)
+        agents = env.agents[level]
+        env.act(level, {t.agent: agents[t.agent].choose(t) for t in turns})
+
+
+def run_steps(env, method, seed, steps):
+    """Reset env with method's policies and drive it for `steps` steps, yielding (level, turns)."""
+    env.use(method.policies, method.greedy)
+    env.reset(seed)
+    while not env.done and env.t < steps:
+        yield from hierarchy_step(env)

@@ -9,7 +9,8 @@ import copy
 import numpy as np
 import pytest
 
-from hierarchy.flat_env import TRAINING_SEED_BASE, FlatUavEnv
+from hierarchy.config import TRAINING_SEED_BASE
+from hierarchy.flat_env import FlatUavEnv
 from sim_node import core as C
 from sim_node.layout import sample_layout
 

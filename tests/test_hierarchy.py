@@ -14,8 +14,7 @@ from hierarchy.env import HierarchicalEnv
 from hierarchy.runner import random_masked, run_hierarchy, scripted
 from sim_node import core as C
 from sim_node.scenario import load_scenario
-from simkit import hierarchy_step, layout, tiny
-from test_levels import _turns
+from simkit import hierarchy_step, layout, run_steps, tiny
 
 
 def _env_on(sc, lay, levels=None):
@@ -33,7 +32,7 @@ def test_event_schedule(tmp_path, arrival, cca_extra, ba_extra):
     lay = layout(sc, [[0, 0]], [[30, 0]], [[60, 60], [61, 60]], [3000.0, 3500.0], appear=[0, arrival])
     env, _ = _env_on(sc, lay)
     decided = {"cca": [], "ba": []}
-    for level, turns in _turns(env, scripted(env.caps), 0, 18):
+    for level, turns in run_steps(env, scripted(env.caps), 0, 18):
         if level in decided and turns:
             decided[level].append(env.t)
     regular_cca = [0, 6, 12]
@@ -45,10 +44,11 @@ def test_event_schedule(tmp_path, arrival, cca_extra, ba_extra):
 def test_last_command_stays_in_force_and_is_repeated_complete():
     env = HierarchicalEnv(load_scenario("static"))
     method = scripted(env.caps)
+    env.use(method.policies, method.greedy)
     env.reset(0)
     prev_assigned = None
     for _ in range(30):
-        for level, turns in hierarchy_step(env, method):
+        for level, turns in hierarchy_step(env):
             pass
         log = env.finished_log
         assignments = [m for m in log.messages if isinstance(m, CcaAssignment)]
@@ -73,15 +73,16 @@ def test_base_without_a_feasible_uav_reports_and_the_cca_reassigns(tmp_path):
     lay = layout(sc, [[0, 0], [40, 0]], [[20, 10]], [[5, 20], [35, 20]], [3000.0, 3000.0])
     env, _ = _env_on(sc, lay)
     method = scripted(env.caps)
+    env.use(method.policies, method.greedy)
     env.reset(0)
     for _ in range(2):
-        list(hierarchy_step(env, method))
+        list(hierarchy_step(env))
     assert set(env.assigned[:2]) == {0, 1}  # one hotspot each
     env.sim.ui[0, 0, C.FAILED] = 1  # base 0's only UAV fails on the ground (repair pending)
     env.sim.ui[0, 0, C.TASK], env.sim.ui[0, 0, C.DONE], env.sim.ui[0, 0, C.REPAIR_LEFT] = C.RETURN, 1, 999
     summaries = []
     for _ in range(12):
-        list(hierarchy_step(env, method))
+        list(hierarchy_step(env))
         summaries += [m for m in env.finished_log.messages if isinstance(m, BaSummary) and m.base == 0]
     assert any(m.unserved_hotspots or m.available == 0 for m in summaries)
     assert summaries[-1].failed == 1 and summaries[-1].available == 0
@@ -102,31 +103,41 @@ def test_uav_reward_terms():
     assert reward(cfg, **{**base, "progress_km": 1.5}) == pytest.approx(1.5 * s)
 
 
-def test_progress_reward_cannot_be_farmed():
-    """With only the progress term on, a UAV's total reward is the distance it closed on its tasks:
-    flying away costs what flying back earns (a potential difference)."""
+def test_progress_reward_cannot_be_farmed(tmp_path):
+    """With only the progress term on, each step's UA reward is the distance it closed on an
+    unchanged task, derived here from the trace alone (positions from the world states, tasks from
+    the UAV status messages): a potential difference, so flying away costs what flying back earns."""
     levels = load_levels()
     zero = msgspec.structs.replace(levels.rewards.ua, drop=0, scoop=0, fuel_per_kg=0, time_per_s=0,
                                    low_fuel=0, nofly=0, progress_per_km=1.0, scale=1.0)
     levels = msgspec.structs.replace(levels, rewards=msgspec.structs.replace(levels.rewards, ua=zero))
     env = HierarchicalEnv(load_scenario("static"), levels)
-    method = scripted(env.caps)
-    env.reset(3)
-    total = np.zeros(env.n_uav)
-    closed = np.zeros(env.n_uav)
-    bound = np.zeros(env.n_uav)  # sum of the distances at which each task began
-    while not env.done and env.t < 300:
-        prev_tasks = env.tasks.copy()
-        start = env._task_distance()
-        list(hierarchy_step(env, method))
-        total += env.rewards["ua"]
-        same = (env.tasks == prev_tasks) & (env.tasks >= 0)
-        end = env._task_distance()
-        # rewards only while the task is unchanged within the step: closed = d(start) - d(end)
-        closed += np.where(same & np.isfinite(start) & np.isfinite(end), start - end, 0.0)
-        bound += np.where((env.tasks != prev_tasks) & np.isfinite(end), end, 0.0)
-    assert np.allclose(total, closed, atol=1e-9)
-    assert (total <= bound + 1e-9).all() and total.sum() > 0
+    trace = tmp_path / "t.jsonl"
+    run_hierarchy(env, scripted(env.caps), 3, trace=trace)
+    steps = [json.loads(line) for line in trace.read_text().splitlines()]
+
+    def of(step, schema):
+        return [m for m in step["messages"] if m["schema"] == schema]
+
+    def dist(world, i, k):
+        j = world["hotspot_id"].index(k)
+        return np.hypot(world["hotspot_x"][j] - world["uav_x"][i], world["hotspot_y"][j] - world["uav_y"][i])
+
+    task = [-1] * env.n_uav  # the task in force at the start of a step
+    total, bound, moved = 0.0, 0.0, 0
+    for step, after in zip(steps, steps[1:]):
+        world, world_after = of(step, "firefight/world_state")[0], of(after, "firefight/world_state")[0]
+        new = {m["uav"]: m["hotspot"] for m in of(step, "firefight/uav_status")}
+        for i in range(env.n_uav):
+            k = new[i]
+            expected = dist(world, i, k) - dist(world_after, i, k) if k >= 0 and k == task[i] else 0.0
+            assert step["rewards"]["ua"][i] == pytest.approx(expected, abs=1e-9), (step["step"], i)
+            if k >= 0 and k != task[i]:
+                bound += dist(world_after, i, k)  # a new task starts from zero: at most its distance
+            total += expected
+            moved += expected != 0.0
+            task[i] = k
+    assert moved > 100 and 0 < total <= bound
 
 
 def test_ba_and_cca_rewards_follow_the_paper():
@@ -186,7 +197,7 @@ def test_sim_cli_runs_the_hierarchy_methods(tmp_path):
         out = tmp_path / f"{method}.json"
         assert main(["sim", "--method", method, "--suite", "dynamic-low", "--seed", "1", "--json", str(out)]) == 0
         m = json.loads(out.read_text())
-        assert m["method"] == method and m["refused_commands"] <= 5
+        assert m["method"] == method and m["refused_commands"] == 0
 
 
 def test_flat_env_passes_the_pettingzoo_parallel_api_test():
@@ -203,7 +214,7 @@ def test_flat_env_passes_the_pettingzoo_parallel_api_test():
 
 def test_joint_log_probability_sums_the_applicable_heads():
     from hierarchy.env import Turn
-    from hierarchy.runner import select
+    from hierarchy.agent import select
     caps = load_levels().capacities
     logits = np.log(np.array([0.5, 0.25, 0.25, 0, 0, 0.6, 0.4, 0, 0, 0], float) + 1e-300)
     mask = np.array([1, 1, 1, 0, 0, 1, 1, 0, 0, 0], bool)

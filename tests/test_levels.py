@@ -5,19 +5,11 @@ import pytest
 
 from hierarchy.config import LevelsError, load_levels
 from hierarchy.env import LEVELS, HierarchicalEnv
-from hierarchy.runner import random_masked, scripted, _agent_rng
+from hierarchy.runner import random_masked, scripted
 from sim_node import core as C
 from sim_node.scenario import load_scenario
-from simkit import hierarchy_step
+from simkit import run_steps as _turns
 from uav_node import ua as UA
-
-
-def _turns(env, method, seed, steps):
-    """Drive env with method for `steps` steps, yielding (level, turns) before each act."""
-    env.reset(seed)
-    rngs = {lv: _agent_rng(seed, lv, 0) for lv in LEVELS}
-    while not env.done and env.t < steps:
-        yield from hierarchy_step(env, method, rngs)
 
 
 @pytest.mark.parametrize("suite, sizes", [
@@ -53,7 +45,7 @@ def test_cca_slots_ordered_and_padded():
     pri, inten = hot[:8, 3], hot[:8, 2]
     for a, b in zip(range(7), range(1, 8)):  # descending priority, then descending intensity
         assert pri[a] > pri[b] or (pri[a] == pri[b] and inten[a] >= inten[b])
-    members = [m for m in env.cca_slots.slot_members if m]
+    members = [m for m in env.cca.slots.slot_members if m]
     assert sorted(k for m in members for k in m) == list(range(8))
     src = turn.obs[4 * K + 3 * M + 10 * (M + 3):][:15].reshape(5, 3)
     assert (src[3:] == 0).all() and (src[:3, 2] >= 0.6).all()  # 3 real sources of 5 slots
@@ -94,7 +86,7 @@ def test_kmeans_path_with_30_hotspots():
     turn = next(t for lv, ts in _turns(env, scripted(env.caps), 0, 1) if lv == "cca" for t in ts)
     K, M = env.caps.hotspots, env.caps.bases
     assert turn.mask.reshape(K, M).any(axis=1).sum() == 20  # 30 active hotspots -> 20 clusters
-    members = [k for m in env.cca_slots.slot_members for k in m]
+    members = [k for m in env.cca.slots.slot_members for k in m]
     assert sorted(members) == list(range(30))  # every hotspot in exactly one cluster
     env.act("cca", {0: np.zeros(K, np.int64) + 3})
     assert (env.assigned[:30] == 3).all()
@@ -119,7 +111,7 @@ def test_masks_equal_simulator_feasibility_both_ways():
                         if macro == 0 and s >= env.caps.ua_sources:
                             assert not t.mask[UA.N_MACRO + s]
                             continue
-                        kind, target = UA.decode(macro, s, int(env.tasks[i]), env.src_slot[i])
+                        kind, target = UA.decode(macro, s, env.uas[i].task, env.uas[i].src_slot)
                         if kind == C.GOTO_HOTSPOT and target < 0:
                             ok = False
                         else:
@@ -147,11 +139,12 @@ def test_view_from_messages_matches_the_simulator():
     """The agents' WorldView, rebuilt from JSON messages only, judges every command as the
     simulator does (so nodes that see only messages make the same masks)."""
     env = HierarchicalEnv(load_scenario("dynamic-medium"))
-    sim, view = env.sim, env.view
+    sim = env.sim
     tmp = np.zeros((64, 2))
     for level, turns in _turns(env, scripted(env.caps), 1, 150):
         if level != "ua":
             continue
+        view = env.uas[env.t % env.n_uav].view  # each agent keeps its own view
         for i in range(sim.n_uav):
             for kind in range(5):
                 for target in range(sim.n_hotspots):
@@ -209,6 +202,9 @@ def test_env_refuses_masked_out_actions():
         env.act("cca", {0: np.full(env.caps.hotspots, 7)})
     action = np.where(turns[0].mask.reshape(env.caps.hotspots, -1).any(1), 1, -1)  # all to base 1
     env.act("cca", {0: action})
-    env.observe("ba")
+    turns = env.observe("ba")
+    with pytest.raises(ValueError, match=r"ba: actions for agents \[1\], deciding now are \[0, 1, 2\]"):
+        env.act("ba", {1: (3, 0)})  # one action per deciding agent
+    actions = {t.agent: None if t.null else (int(np.argmax(t.mask[:4])), int(np.argmax(t.mask[4:]))) for t in turns}
     with pytest.raises(ValueError, match=r"ba_1: action \(uav slot 3, hotspot slot 0\) is masked out"):
-        env.act("ba", {1: (3, 0)})  # base 1 has 3 UAVs: slot 3 is padding
+        env.act("ba", {**actions, 1: (3, 0)})  # base 1 has 3 UAVs: slot 3 is padding

@@ -24,7 +24,7 @@ def test_every_message_round_trips(world):
     o = Outbox("ba_1", 5)
     msgs = [layout, state,
             o.make(CcaAssignment, 6, episode_id="e", hotspot_id=[0, 3], base=[2, 1]),
-            o.make(BaTask, 6, episode_id="e", base=1, uav=4, hotspot=3),
+            o.make(BaTask, 6, episode_id="e", base=1, uav=4, hotspot=3, drops_at_tasking=2),
             o.make(UavCommand, 7, episode_id="e", uav=4, kind=C.GOTO_WATER, target=1),
             o.make(UavStatus, 7, episode_id="e", uav=4, base=1, status=1, fuel_kg=2987.5, water_kg=0.0, hotspot=3),
             o.make(BaSummary, 12, episode_id="e", base=1, uavs=3, available=0, failed=1,
@@ -48,7 +48,7 @@ def test_floats_survive_json_bit_for_bit(world):
     ("uav", "four", "Expected `int`, got `str` - at `$.uav`"),
     ("target", -3, "Expected `int` >= -1 - at `$.target`"),
     ("schema", "firefight/uav_status", "field `$.schema` is 'firefight/uav_status'"),
-    ("version", 2, "field `$.version` is 2"),
+    ("version", 1, "field `$.version` is 1, this build reads 2"),
     ("colour", "red", "Object contains unknown field `colour`"),
 ])
 def test_corrupted_command_names_the_field(field, value, expected):

@@ -1,4 +1,4 @@
-"""The simulator's rules on hand-built states, against numbers worked out by hand (SPEC §1)."""
+"""The simulator's rules on hand-built states, against numbers worked out by hand (docs/simulator.md)."""
 
 import math
 

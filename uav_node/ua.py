@@ -25,13 +25,23 @@ import math
 import numpy as np
 from numba import njit
 
-from base_node.ba import hotspot_order  # the paper's slot order, shared by every level
+from hierarchy.slots import hotspot_order
 from sim_node import core as C
 
 MACROS = (C.GOTO_WATER, C.SCOOP, C.GOTO_HOTSPOT, C.DROP, C.RETURN)  # head index -> sim command
 MACRO_HEAD = np.array([MACROS.index(k) for k in range(5)])          # sim command -> head index
 N_MACRO = 5
+(H_GOTO_WATER, H_SCOOP, H_GOTO_HOTSPOT, H_DROP, H_RETURN) = range(N_MACRO)  # macro head indices
+
+# observation layout: the BA command, own state, then per source and per neighbour
+HAS_TASK, TASK_DX, TASK_DY = range(3)
+OWN0 = 3  # own state starts here
 OWN = 8
+(OWN_X, OWN_Y, OWN_FUEL, OWN_WATER, OWN_STATUS, OWN_AT_SOURCE, OWN_AT_TASK,
+ OWN_HOME_DIST) = range(OWN0, OWN0 + OWN)
+SRC0 = OWN0 + OWN  # sources start here
+SRC_W, NEIGH_W = 4, 3
+SRC_DX, SRC_DY, SRC_Q, SRC_TARGET = range(SRC_W)
 
 
 @njit(cache=True)
@@ -59,54 +69,53 @@ def _nearest(xs, ys, skip, x, y, out_idx):
 
 
 @njit(cache=True)
-def ua_features(i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot, side,
+def ua_features(b, i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot, side,
                 n_sources_obs, n_neigh, obs, mask, src_slot):
-    """UA i's observation into obs (29), mask into mask (5 + the source head's slots), slot -> source id."""
-    b = 0
+    """UA i's observation of environment b into obs (29), mask into mask (5 + the source head's
+    slots), slot -> source id; `task` is the hotspot its BA gave it (-1 none)."""
     obs[:] = 0.0
     mask[:] = False
     x = uf[b, i, C.UX]
     y = uf[b, i, C.UY]
     home_site = ui[b, i, C.HOME]
-    sites = geo[6]
+    sites = geo.sites
     # BA command
     if task >= 0 and hi[b, task, C.PRESENT] != 0:
-        obs[0] = 1.0
-        obs[1] = (hf[b, task, C.HX] - x) / side
-        obs[2] = (hf[b, task, C.HY] - y) / side
+        obs[HAS_TASK] = 1.0
+        obs[TASK_DX] = (hf[b, task, C.HX] - x) / side
+        obs[TASK_DY] = (hf[b, task, C.HY] - y) / side
     # own state
-    o = 3
-    obs[o + 0] = x / side
-    obs[o + 1] = y / side
-    obs[o + 2] = uf[b, i, C.FUEL] / prm[C.P_FUEL_CAP]
-    obs[o + 3] = uf[b, i, C.WATER] / prm[C.P_WATER_CAP]
-    obs[o + 4] = ui[b, i, C.STATUS] / 8.0
-    obs[o + 5] = 1.0 if ui[b, i, C.AT_SOURCE] >= 0 else 0.0
-    obs[o + 6] = 1.0 if (task >= 0 and ui[b, i, C.AT_HOT] == task) else 0.0
-    obs[o + 7] = math.hypot(sites[b, home_site, 0] - x, sites[b, home_site, 1] - y) / side
+    obs[OWN_X] = x / side
+    obs[OWN_Y] = y / side
+    obs[OWN_FUEL] = uf[b, i, C.FUEL] / prm[C.P_FUEL_CAP]
+    obs[OWN_WATER] = uf[b, i, C.WATER] / prm[C.P_WATER_CAP]
+    obs[OWN_STATUS] = ui[b, i, C.STATUS] / 8.0
+    obs[OWN_AT_SOURCE] = 1.0 if ui[b, i, C.AT_SOURCE] >= 0 else 0.0
+    obs[OWN_AT_TASK] = 1.0 if (task >= 0 and ui[b, i, C.AT_HOT] == task) else 0.0
+    obs[OWN_HOME_DIST] = math.hypot(sites[b, home_site, 0] - x, sites[b, home_site, 1] - y) / side
     # sources, nearest first
-    o = 3 + OWN
+    o = SRC0
     _nearest(sf[b, :, 0], sf[b, :, 1], -1, x, y, src_slot)
     flying_to = ui[b, i, C.TARGET] if (ui[b, i, C.TASK] == C.GOTO_WATER and ui[b, i, C.DONE] == 0) else -1
     for s in range(n_sources_obs):
         k = src_slot[s]
         if k < 0:
             continue
-        obs[o + 4 * s + 0] = (sf[b, k, 0] - x) / side
-        obs[o + 4 * s + 1] = (sf[b, k, 1] - y) / side
-        obs[o + 4 * s + 2] = sf[b, k, 2]
-        obs[o + 4 * s + 3] = 1.0 if k == flying_to else 0.0
+        obs[o + SRC_W * s + SRC_DX] = (sf[b, k, 0] - x) / side
+        obs[o + SRC_W * s + SRC_DY] = (sf[b, k, 1] - y) / side
+        obs[o + SRC_W * s + SRC_Q] = sf[b, k, 2]
+        obs[o + SRC_W * s + SRC_TARGET] = 1.0 if k == flying_to else 0.0
     # neighbours, nearest first
-    o = 3 + OWN + 4 * n_sources_obs
+    o = SRC0 + SRC_W * n_sources_obs
     near = np.empty(n_neigh, np.int64)
     _nearest(uf[b, :, C.UX], uf[b, :, C.UY], i, x, y, near)
     for s in range(n_neigh):
         j = near[s]
         if j < 0:
             continue
-        obs[o + 3 * s + 0] = (uf[b, j, C.UX] - x) / side
-        obs[o + 3 * s + 1] = (uf[b, j, C.UY] - y) / side
-        obs[o + 3 * s + 2] = ui[b, j, C.STATUS] / 8.0
+        obs[o + NEIGH_W * s + 0] = (uf[b, j, C.UX] - x) / side
+        obs[o + NEIGH_W * s + 1] = (uf[b, j, C.UY] - y) / side
+        obs[o + NEIGH_W * s + 2] = ui[b, j, C.STATUS] / 8.0
     # masks: exactly what the simulator would accept now
     if ui[b, i, C.FAILED] == 0 and not C.interruptible(b, i, prm, ui, hf):
         # busy: only continuing the running macro-action is accepted (check_command's own rule)
@@ -115,9 +124,9 @@ def ua_features(i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_
             for s in range(n_sources_obs):
                 if src_slot[s] == ui[b, i, C.TARGET]:
                     mask[N_MACRO + s] = True
-                    mask[0] = True
+                    mask[H_GOTO_WATER] = True
         elif running == C.GOTO_HOTSPOT:
-            mask[2] = task == ui[b, i, C.TARGET]
+            mask[H_GOTO_HOTSPOT] = task == ui[b, i, C.TARGET]
         else:
             mask[MACRO_HEAD[running]] = True
         return
@@ -126,26 +135,28 @@ def ua_features(i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_
         if k >= 0 and C.check_command(b, i, C.GOTO_WATER, k, prm, uf, ui, hf, hi, sf, ei, geo, tmp,
                                       n_uav, n_src, n_hot)[0] == C.ACCEPTED:
             mask[N_MACRO + s] = True
-            mask[0] = True
-    mask[1] = C.check_command(b, i, C.SCOOP, 0, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src,
-                              n_hot)[0] == C.ACCEPTED
+            mask[H_GOTO_WATER] = True
+    mask[H_SCOOP] = C.check_command(b, i, C.SCOOP, 0, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav,
+                                    n_src, n_hot)[0] == C.ACCEPTED
     if task >= 0:
-        mask[2] = C.check_command(b, i, C.GOTO_HOTSPOT, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp,
-                                  n_uav, n_src, n_hot)[0] == C.ACCEPTED
-    mask[3] = C.check_command(b, i, C.DROP, 0, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src,
-                              n_hot)[0] == C.ACCEPTED
-    mask[4] = C.check_command(b, i, C.RETURN, 0, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src,
-                              n_hot)[0] == C.ACCEPTED
+        mask[H_GOTO_HOTSPOT] = C.check_command(b, i, C.GOTO_HOTSPOT, task, prm, uf, ui, hf, hi, sf, ei,
+                                               geo, tmp, n_uav, n_src, n_hot)[0] == C.ACCEPTED
+    mask[H_DROP] = C.check_command(b, i, C.DROP, 0, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src,
+                                   n_hot)[0] == C.ACCEPTED
+    mask[H_RETURN] = C.check_command(b, i, C.RETURN, 0, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav,
+                                     n_src, n_hot)[0] == C.ACCEPTED
 
 
 @njit(cache=True)
-def ua_features_all(tasks, prm, uf, ui, hf, hi, sf, ei, geo, n_uav, n_src, n_hot, side,
-                    n_sources_obs, n_neigh, obs, mask, src_slot):
-    """Every UA's observation in one call (the in-process runner; a UAV node calls ua_features)."""
-    tmp = np.zeros((geo[4].shape[1] + 2, 2))
-    for i in range(n_uav):
-        ua_features(i, tasks[i], prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot, side,
-                    n_sources_obs, n_neigh, obs[i], mask[i], src_slot[i])
+def ua_features_rows(envs, uavs, tasks, prm, uf, ui, hf, hi, sf, ei, geo, n_uav, n_src, n_hot, side,
+                     n_sources_obs, n_neigh, obs, mask, src_slot):
+    """ua_features for many (environment, UAV) rows in one call (the batched path); `tasks` is
+    (B, N), the BA task each UAV holds."""
+    tmp = np.zeros((geo.gdist.shape[1] + 2, 2))
+    for r in range(envs.shape[0]):
+        b, i = envs[r], uavs[r]
+        ua_features(b, i, tasks[b, i], prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot, side,
+                    n_sources_obs, n_neigh, obs[r], mask[r], src_slot[r])
 
 
 def decode(macro: int, source_slot: int, task: int, src_slot: np.ndarray) -> tuple[int, int]:
@@ -176,72 +187,84 @@ def scripted_logits(obs: np.ndarray, mask: np.ndarray, n_sources_obs: int) -> np
 
 
 def _scripted_one(o, m, n_src):
-    has_task, tdx, tdy = o[0] > 0, o[1], o[2]
-    water, status, at_source, at_task = o[3 + 3], round(o[3 + 4] * 8), o[3 + 5] > 0, o[3 + 6] > 0
-    src = o[3 + OWN: 3 + OWN + 4 * n_src].reshape(n_src, 4)
+    has_task, tdx, tdy = o[HAS_TASK] > 0, o[TASK_DX], o[TASK_DY]
+    water, status = o[OWN_WATER], round(o[OWN_STATUS] * 8)
+    at_source, at_task = o[OWN_AT_SOURCE] > 0, o[OWN_AT_TASK] > 0
+    src = o[SRC0:SRC0 + SRC_W * n_src].reshape(n_src, SRC_W)
     src_ok = m[N_MACRO:N_MACRO + n_src]
     if not m[:N_MACRO].any():
         return -1, 0
     if status in (C.ST_TO_WATER, C.ST_SCOOPING, C.ST_RETURNING, C.ST_TO_HOTSPOT):  # keep at it
         if status == C.ST_TO_WATER:
-            cur = np.flatnonzero(src[:, 3] > 0)
+            cur = np.flatnonzero(src[:, SRC_TARGET] > 0)
             if cur.size and src_ok[cur[0]]:
-                return 0, int(cur[0])
-        for macro, st in ((1, C.ST_SCOOPING), (4, C.ST_RETURNING), (2, C.ST_TO_HOTSPOT)):
+                return H_GOTO_WATER, int(cur[0])
+        for macro, st in ((H_SCOOP, C.ST_SCOOPING), (H_RETURN, C.ST_RETURNING), (H_GOTO_HOTSPOT, C.ST_TO_HOTSPOT)):
             if status == st and m[macro]:
                 return macro, 0
-    if at_task and m[3]:
-        return 3, 0
-    if water > 0 and m[2]:
-        return 2, 0
-    if at_source and m[1]:
-        return 1, 0  # top up while at the lake, task or not: the next task needs water
-    if water <= 0 and m[0]:
+    if at_task and m[H_DROP]:
+        return H_DROP, 0
+    if water > 0 and m[H_GOTO_HOTSPOT]:
+        return H_GOTO_HOTSPOT, 0
+    if at_source and m[H_SCOOP]:
+        return H_SCOOP, 0  # top up while at the lake, task or not: the next task needs water
+    if water <= 0 and m[H_GOTO_WATER]:
         # to the lake that makes the shortest way on to the task (or just the nearest one)
-        cost = np.hypot(src[:, 0], src[:, 1])
+        cost = np.hypot(src[:, SRC_DX], src[:, SRC_DY])
         if has_task:
-            cost = cost + np.hypot(tdx - src[:, 0], tdy - src[:, 1])
+            cost = cost + np.hypot(tdx - src[:, SRC_DX], tdy - src[:, SRC_DY])
         cost[~src_ok] = np.inf
-        return 0, int(np.argmin(cost))
-    if has_task and water > 0 and not m[2] and m[4]:
-        return 4, 0  # loaded but the task is out of reach (fuel): refuel at home, then go
-    if at_source and water > 0 and m[0]:
-        near = np.flatnonzero(np.isclose(np.hypot(src[:, 0], src[:, 1]), 0.0) & src_ok)
+        return H_GOTO_WATER, int(np.argmin(cost))
+    if has_task and water > 0 and not m[H_GOTO_HOTSPOT] and m[H_RETURN]:
+        return H_RETURN, 0  # loaded but the task is out of reach (fuel): refuel at home, then go
+    if at_source and water > 0 and m[H_GOTO_WATER]:
+        near = np.flatnonzero(np.isclose(np.hypot(src[:, SRC_DX], src[:, SRC_DY]), 0.0) & src_ok)
         if near.size:
-            return 0, int(near[0])  # loaded and waiting for a (free) task: hold at the lake
-    return 4, 0  # nothing useful to do: go home (standby at base)
+            return H_GOTO_WATER, int(near[0])  # loaded and waiting for a (free) task: hold at the lake
+    return H_RETURN, 0  # nothing useful to do: go home (standby at base)
+
+
+def reward_weights(cfg) -> np.ndarray:
+    """levels.yaml rewards.ua packed for reward_of."""
+    return np.array([cfg.drop, cfg.scoop, cfg.fuel_per_kg, cfg.time_per_s, cfg.low_fuel, cfg.nofly,
+                     cfg.progress_per_km, cfg.scale])
+
+
+@njit(cache=True)
+def reward_of(w, drop_on_task, scooped, fuel_kg, airborne, dt_s, low_fuel, nofly_entries, progress_km):
+    """Paper §3.5 UA reward for one step, times `scale`; w from reward_weights."""
+    r = 0.0
+    if drop_on_task:
+        r += w[0]
+    if scooped:
+        r += w[1]
+    if airborne:
+        r -= w[2] * fuel_kg + w[3] * dt_s
+    if nofly_entries > 0:
+        r += w[5]  # the larger penalty only
+    elif low_fuel:
+        r += w[4]
+    r += w[6] * progress_km
+    return r * w[7]
 
 
 def reward(cfg, drop_on_task: bool, scooped: bool, fuel_kg: float, airborne: bool, dt_s: float,
            low_fuel: bool, nofly_entries: int, progress_km: float) -> float:
-    """Paper §3.5 UA reward for one step, times `scale` (levels.yaml rewards.ua)."""
-    r = 0.0
-    if drop_on_task:
-        r += cfg.drop
-    if scooped:
-        r += cfg.scoop
-    if airborne:
-        r -= cfg.fuel_per_kg * fuel_kg + cfg.time_per_s * dt_s
-    if nofly_entries > 0:
-        r += cfg.nofly  # the larger penalty only
-    elif low_fuel:
-        r += cfg.low_fuel
-    r += cfg.progress_per_km * progress_km
-    return r * cfg.scale
+    return reward_of(reward_weights(cfg), drop_on_task, scooped, fuel_kg, airborne, dt_s, low_fuel,
+                     nofly_entries, progress_km)
 
 
 @njit(cache=True)
-def flat_features(i, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot, side, i_norm,
+def flat_features(b, i, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot, side, i_norm,
                   n_sources_obs, n_neigh, source_head, n_flat_hot, n_flat_src, hot_head, obs, mask,
                   src_slot, hot_slot, glob_src_slot):
     """Flat MAPPO UAV i (paper §5.3): the UA's 29 (its 'task' is its current hotspot target) +
     `n_flat_hot` hotspot slots x 4 + `n_flat_src` source slots x 3. Mask: macro (5), then the
     second head read as a source slot (`source_head`), then as a hotspot slot (`hot_head`)."""
-    b = 0
     task = ui[b, i, C.TARGET] if ui[b, i, C.TASK] == C.GOTO_HOTSPOT else -1
-    d_ua = 3 + OWN + 4 * n_sources_obs + 3 * n_neigh
+    d_ua = SRC0 + SRC_W * n_sources_obs + NEIGH_W * n_neigh
     ua_mask = np.zeros(N_MACRO + source_head, np.bool_)
-    ua_features(i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot, side,
+    ua_features(b, i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot, side,
                 n_sources_obs, n_neigh, obs[:d_ua], ua_mask, src_slot)
     obs[d_ua:] = 0.0
     mask[:] = False
@@ -286,13 +309,13 @@ def flat_features(i, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src, n_hot,
         if k >= 0 and C.check_command(b, i, C.GOTO_WATER, k, prm, uf, ui, hf, hi, sf, ei, geo, tmp,
                                       n_uav, n_src, n_hot)[0] == C.ACCEPTED:
             mask[N_MACRO + s] = True
-            mask[0] = True
-    mask[1] = ua_mask[1]
+            mask[H_GOTO_WATER] = True
+    mask[H_SCOOP] = ua_mask[H_SCOOP]
     for s in range(min(n, hot_head)):
         if C.check_command(b, i, C.GOTO_HOTSPOT, hot_slot[s], prm, uf, ui, hf, hi, sf, ei, geo, tmp,
                            n_uav, n_src, n_hot)[0] == C.ACCEPTED:
             mask[N_MACRO + source_head + s] = True
-            mask[2] = True
-    mask[3] = ua_mask[3]
-    mask[4] = ua_mask[4]
+            mask[H_GOTO_HOTSPOT] = True
+    mask[H_DROP] = ua_mask[H_DROP]
+    mask[H_RETURN] = ua_mask[H_RETURN]
 

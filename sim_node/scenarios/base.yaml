@@ -1,5 +1,5 @@
 # FireFightSim base scenario: every constant once, with its source.
-# "paper §x" = the Drones 2026 paper (shared/seeds); "assumed" = ours, reasoning in docs/assumptions.md.
+# "paper §x" = the Drones 2026 paper (CITATION.cff); "assumed" = ours, reasoning in docs/assumptions.md.
 # A suite file (static.yaml, ...) holds only what that suite changes; a user file may do the same
 # with `extends: static` (or any suite name, or a path).
 

@@ -1,4 +1,4 @@
-# Dynamic suite, high intensity (paper §5.5, Table 12 missing; values per SPEC §1).
+# Dynamic suite, high intensity (paper §5.5, Table 12 missing; values: docs/assumptions.md, 'Suites').
 name: dynamic-high
 hotspots:
   arrival_interval_min: 10      # paper §5.5: every 10 min

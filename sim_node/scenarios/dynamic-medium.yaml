@@ -1,4 +1,4 @@
-# Dynamic suite, medium intensity (paper §5.5, Table 12 missing; values per SPEC §1).
+# Dynamic suite, medium intensity (paper §5.5, Table 12 missing; values: docs/assumptions.md, 'Suites').
 name: dynamic-medium
 hotspots:
   arrival_interval_min: 15      # assumed: the other intervals of the paper's Fig. 6
