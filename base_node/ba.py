@@ -9,8 +9,9 @@ base, in map sides; docs/spaces.md):
   per local source (3):     dx, dy, quality                      (nearest first)
   base status (3):          available UAVs / N_j, pending hotspots / K_j, mission time / limit
 Heads: a UAV head (N_j) and a hotspot head (K_j): "assign this available UAV to this pending
-hotspot". Available = operational with no task; pending = assigned here, active, not tasked to one
-of this base's UAVs and no UAV flying to it. With no available UAV or no pending hotspot the action is null, taken without sampling
+hotspot". Available = operational with no task; pending = assigned here, active, and held by fewer
+UAVs (tasked with it here, or flying to it) than it may take (`core.hotspot_limit`: one, unless
+relaxed by intensity). With no available UAV or no pending hotspot the action is null, taken without sampling
 (paper §3.2.2), and the BA reports the hotspots it cannot serve to the CCA (paper §3.3.1).
 """
 
@@ -83,12 +84,13 @@ def ba_features(b, j, assigned, tasks, prm, uf, ui, hf, hi, sf, sites, n_uav, n_
             inten[k] = hf[b, k, C.INTENSITY]
     ids = ids[:n]
     hotspot_order(ids, pr, inten, dist)
-    tasked = np.zeros(n_hot, np.bool_)  # held by one of our tasks, or by any UAV flying to it
+    holders = np.zeros(n_hot)  # UAVs holding each hotspot: tasked with it here, or flying to it
     for i in range(n_uav):
-        if ui[b, i, C.HOME] == j and tasks[i] >= 0:
-            tasked[tasks[i]] = True
-        if ui[b, i, C.TASK] == C.GOTO_HOTSPOT:
-            tasked[ui[b, i, C.TARGET]] = True
+        mine = ui[b, i, C.HOME] == j and tasks[i] >= 0
+        if mine:
+            holders[tasks[i]] += 1
+        if ui[b, i, C.TASK] == C.GOTO_HOTSPOT and not (mine and tasks[i] == ui[b, i, C.TARGET]):
+            holders[ui[b, i, C.TARGET]] += 1
     n_pending = 0
     for s in range(min(n, n_hot_obs)):
         k = ids[s]
@@ -97,7 +99,7 @@ def ba_features(b, j, assigned, tasks, prm, uf, ui, hf, hi, sf, sites, n_uav, n_
         obs[HOT_W * s + 1] = (hf[b, k, C.HY] - by) / side
         obs[HOT_W * s + 2] = hf[b, k, C.INTENSITY] / i_norm
         obs[HOT_W * s + 3] = hi[b, k, C.PRIORITY] / 10.0
-        if not tasked[k]:
+        if holders[k] < C.hotspot_limit(b, k, prm, hf):  # room for another UAV (paper §2.4)
             mask[n_uav_obs + s] = True
             pending[s] = True
             n_pending += 1

@@ -1,10 +1,11 @@
 """Greedy (paper §5.3; docs/assumptions.md, 'The baselines'): a rule assignment every minute, direct flight.
 
-Every `decision_steps` (6 = 1 min) the assignment is recalculated: each active hotspot without a UAV
-scores `0.7 * I_k / I_max + 0.3 * (1 - d_k / d_max)`, where I_max is the largest active intensity
-(so both terms lie in [0, 1] and count; the paper leaves the normalisation open), d_k the straight
-distance from the hotspot to its nearest idle UAV and d_max the map diagonal; in descending score,
-each hotspot takes its nearest idle UAV. Between decisions each assigned UAV runs its sortie: the
+Every `decision_steps` (6 = 1 min) the assignment is recalculated: each active hotspot with room
+for a UAV (`core.hotspot_limit`) scores `0.7 * I_k / I_max + 0.3 * (1 - d_k / d_max)`, where I_max
+is the largest active intensity (so both terms lie in [0, 1] and count; the paper leaves the
+normalisation open), d_k the straight distance from the hotspot to its nearest idle UAV and d_max
+the map diagonal; in descending score, each hotspot takes its nearest idle UAV. Idle means doing
+nothing: on standby at base, or holding with a full tank. Between decisions each assigned UAV runs its sortie: the
 nearest usable source from its position, scoop, fly to the hotspot, drop; then it is idle again.
 It returns to base when the next leg would break the fuel reserve (the simulator's own rule); an
 idle UAV refills at the nearest usable source and waits there for the next minute. Greedy has no
@@ -68,10 +69,13 @@ class GreedyPolicy:
         active = (hi[:, C.PRESENT] != 0) & (hf[:, C.INTENSITY] > safe)
         a = self.assignment[b]
         a[(a >= 0) & (~active[a] | (ui[:, C.FAILED] != 0))] = -1  # hotspot out or UAV failed: ends
-        idle = np.flatnonzero((a < 0) & (ui[:, C.FAILED] == 0))
-        held = np.zeros(len(active), bool)
-        held[a[a >= 0]] = True
-        free = np.flatnonzero(active & ~held)
+        # idle = doing nothing (the paper's idle ratio): on standby at base, or holding with a full
+        # tank; a UAV on its way to refill after a drop is busy (docs/assumptions.md, 'Calibration readings')
+        ready = (ui[:, C.AT_BASE] != 0) | (uf[:, C.WATER] >= sim.params[C.P_WATER_CAP])
+        idle = np.flatnonzero((a < 0) & (ui[:, C.FAILED] == 0) & ready)
+        held = np.bincount(a[a >= 0], minlength=len(active))
+        limit = np.array([C.hotspot_limit(b, k, sim.params, sim.hf) for k in range(len(active))])
+        free = np.flatnonzero(active & (held < limit))
         if idle.size == 0 or free.size == 0:
             return
         d = np.hypot(hf[free, C.HX][:, None] - uf[idle, C.UX][None], hf[free, C.HY][:, None] - uf[idle, C.UY][None])

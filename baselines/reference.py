@@ -67,7 +67,7 @@ def _reference_kernel(prm, uf, ui, hf, hi, sf, ei, geo, n_uav, n_src, n_hot, out
                 for k in range(n_hot):
                     if hi[b, k, C.PRESENT] == 0 or hf[b, k, C.INTENSITY] <= prm[C.P_I_SAFE]:
                         continue
-                    if held[k] >= prm[C.P_MAX_PER_HOT]:
+                    if held[k] >= C.hotspot_limit(b, k, prm, hf):
                         continue
                     d = math.hypot(hf[b, k, C.HX] - x, hf[b, k, C.HY] - y)
                     if d < best_d:

@@ -6,8 +6,9 @@ change any episode.
     python bench/hierarchy_hashes.py --write FILE [--seeds 20]
 
 tests/test_agents.py checks seeds 0-1 of every suite in CI; this runs all of them on both cores.
-The reference file was written before the agents were split out of the environment (commit
-6f2b12e), so a pass means the message boundary changed no episode.
+The file was first written before the agents were split out of the environment (6f2b12e), and all
+280 episodes still matched after it; it is rewritten only with a change meant to change episodes
+(the calibration's readings), named in that commit.
 """
 
 from __future__ import annotations

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from evaluation.calibrate import bootstrap
 from evaluation.harness import read_rows
 
 SUMMARY_METRICS = (("mission_time_min", "completion (min)"), ("containment_pct", "containment (%)"),
@@ -21,7 +22,10 @@ def _cell(v: np.ndarray, key: str) -> str:
     med, q1, q3 = np.median(v), *np.percentile(v, [25, 75])
     big = max(abs(med), abs(q3)) >= 1e4
     f = (lambda x: f"{x:.3g}") if big else (lambda x: f"{x:.1f}")
-    return f"{f(med)} [{f(q1)}, {f(q3)}]" + ("" if key in ("J",) else f"; mean {f(v.mean())}")
+    if key == "J":  # a timed-out run's J is in the thousands: the mean says little
+        return f"{f(med)} [{f(q1)}, {f(q3)}]"
+    mean, _, lo, hi = bootstrap(v, "mean")
+    return f"{f(med)} [{f(q1)}, {f(q3)}]; mean {f(mean)} ({f(lo)}-{f(hi)})"
 
 
 def summary_markdown(root: str | Path) -> str:
@@ -31,7 +35,7 @@ def summary_markdown(root: str | Path) -> str:
         rows = [r for r in read_rows(d / "rows.csv") if r["status"] == "ok"]
         methods = list(dict.fromkeys(r["method"] for r in rows))
         seeds = sorted({r["seed"] for r in rows})
-        out.append(f"### {d.name} ({len(seeds)} seeds, {seeds[0]}..{seeds[-1]}; median [IQR]; mean)\n")
+        out.append(f"### {d.name} ({len(seeds)} seeds, {seeds[0]}..{seeds[-1]}; median [IQR]; mean (bootstrap 95 % CI))\n")
         out.append("| method | flight | " + " | ".join(label for _, label in SUMMARY_METRICS) + " |")
         out.append("|---|---|" + "---|" * len(SUMMARY_METRICS))
         for m in methods:

@@ -99,6 +99,48 @@ def cmd_eval(args) -> int:
     return 0
 
 
+def cmd_calibrate(args) -> int:
+    from pathlib import Path
+
+    from evaluation.calibrate import DEFAULT_METHODS, calibrate, paper_rows, render, speed_table, timeouts_table
+    from evaluation.harness import parse_seeds
+    from evaluation.methods import METHODS
+    try:
+        seeds = parse_seeds(args.runs, args.seeds, args.seeds_file)
+    except (ValueError, OSError) as e:
+        print(f"firefight calibrate: {e}", file=sys.stderr)
+        return 2
+    suites = [x.strip() for x in args.suites.split(",") if x.strip()] if args.suites else list(SUITES)
+    bad = [x for x in suites if x not in SUITES]
+    if bad:
+        print(f"firefight calibrate: unknown suite(s) {', '.join(bad)}; known: {', '.join(SUITES)}", file=sys.stderr)
+        return 2
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()] if args.methods else list(DEFAULT_METHODS)
+    unknown = [m for m in methods if m.split("=", 1)[0] not in METHODS]
+    if unknown:
+        print(f"firefight calibrate: unknown method(s) {', '.join(unknown)}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    results, bounds = calibrate(seeds, out, suites=suites, methods=methods, workers=args.workers,
+                                scenario_dir=args.scenarios, progress=not args.quiet)
+    speed = load_scenario("static").uav.cruise_speed_kmh
+    extra = ""
+    if "static" in bounds:
+        extra += "\n## Cruise speed and the demo bound (static)\n\n" + speed_table(bounds["static"])
+    extra += "\n## Timeouts\n\n" + timeouts_table(results)
+    for path in args.include or []:
+        extra += "\n" + Path(path).read_text()
+    text = render(paper_rows(results, bounds, speed), seeds, args.title, extra)
+    (out / "calibration.md").write_text(text)
+    written = [out / "calibration.md"]
+    if args.doc:
+        Path(args.doc).write_text(text)
+        written.append(Path(args.doc))
+    print(f"firefight calibrate: {len(suites)} suites x {', '.join(methods)} x {len(seeds)} seeds -> "
+          + ", ".join(map(str, written)))
+    return 0
+
+
 def cmd_plot(args) -> int:
     from pathlib import Path
 
@@ -183,6 +225,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_eval)
+    p = sub.add_parser("calibrate", help="the assumed parts of the simulator against the paper's reported numbers")
+    seeds = p.add_mutually_exclusive_group()
+    seeds.add_argument("--runs", type=int, help="seeds 0..N-1 (reporting)")
+    seeds.add_argument("--seeds", help="e.g. 20000-20049 (choosing readings)")
+    seeds.add_argument("--seeds-file", metavar="F", help="one integer per line")
+    p.add_argument("--suites", help="comma-separated (default: every suite)")
+    p.add_argument("--scenarios", metavar="DIR", help="a <suite>.yaml per suite to use instead of the shipped ones")
+    p.add_argument("--methods", help="comma-separated (default: reference, scripted, greedy, astar_greedy)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--doc", metavar="FILE", help="also write the table there (e.g. docs/calibration.md)")
+    p.add_argument("--include", metavar="FILE", action="append",
+                   help="markdown appended to the report (e.g. the choices table); may repeat")
+    p.add_argument("--title", default="Calibration against the paper's reported numbers")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_calibrate)
     p = sub.add_parser("plot", help="the paper's comparison figures from `firefight eval` folders")
     p.add_argument("dir", help="a folder of <suite>/rows.csv (bench/run_suites.sh) and optional latency.json")
     p.set_defaults(func=cmd_plot)

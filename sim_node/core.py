@@ -80,7 +80,8 @@ PRIORITY, APPEAR_STEP, FIRST_DROP, PRESENT = range(4)
 N_CAUSES = 4
 EV_STEP = 22    # EV_STEP + cause: 1 when that cause fired in the last step
 EV_TOTAL = 26   # EV_TOTAL + cause: how often it fired in the episode
-EI_LEN = 30
+ARRIVALS_SKIPPED = 30  # arrivals that found no unused hotspot slot
+EI_LEN = 31
 # per-step outputs, UAV ints (B, N, .): what happened to each UAV in the last step
 SO_REFUSED, SO_DROP_HOT, SO_SCOOPED, SO_LOW_FUEL, SO_NOFLY, SO_SEP, SO_LANDED, SO_FAILED = range(8)
 # per-step outputs, UAV floats (B, N, .)
@@ -91,8 +92,8 @@ SOF_FUEL, SOF_DIST = range(2)
  P_ETA, P_SPREAD_P, P_GROWTH, P_BURN, P_SPREAD_ON, P_SEP, P_FAIL_P, P_REPAIR_STEPS, P_LOW_FUEL,
  P_NEW_HOT_I, P_RATE, P_RATE_WINDOW, P_WIND_MEAN, P_WIND_FLUCT, P_WIND_CHANGE, P_WIND_DIR,
  P_WIND_JIT, P_CELL_KM, P_MAX_PER_HOT, P_STEP_LIMIT, P_P_BASE, P_P_WIND, P_P_SLOPE, P_P_MAX,
- P_SLOPE) = range(34)
-N_PARAMS = 34
+ P_SLOPE, P_PER_HOT_BY_I, P_SLOT_CAP) = range(36)
+N_PARAMS = 36
 FUEL_TOL = 1e-6  # kg; rounding slack in the sortie fuel rule
 ARRIVE_TOL_KM = 1e-9
 
@@ -146,6 +147,8 @@ def pack_params(sc: Scenario) -> np.ndarray:
     p[P_WIND_DIR], p[P_WIND_JIT] = w.direction_deg, w.direction_jitter_deg
     p[P_CELL_KM] = sc.map.cell_m / 1000.0
     p[P_MAX_PER_HOT] = sc.hotspots.max_uavs_per_hotspot
+    p[P_PER_HOT_BY_I] = 1.0 if sc.hotspots.uavs_per_hotspot_rule == "by_intensity" else 0.0
+    p[P_SLOT_CAP] = sc.hotspots.slot_capacity
     p[P_STEP_LIMIT] = sc.step_limit
     return p
 
@@ -214,6 +217,17 @@ def _claims(b, k, skip, ui, n_uav):
 
 
 @njit(cache=True)
+def hotspot_limit(b, k, prm, hf):
+    """How many UAVs may hold hotspot k at once (paper §2.4: "normally at most one ... may be
+    relaxed according to the fire intensity"): the fixed `max_uavs_per_hotspot`, or by intensity
+    the drops it still needs, ceil((I - I_safe) / (eta * C_max)), at least one."""
+    if prm[P_PER_HOT_BY_I] == 0.0:
+        return prm[P_MAX_PER_HOT]
+    need = math.ceil((hf[b, k, INTENSITY] - prm[P_I_SAFE]) / (prm[P_ETA] * prm[P_WATER_CAP]))
+    return max(1.0, float(need))
+
+
+@njit(cache=True)
 def interruptible(b, i, prm, ui, hf):
     """May UAV i's current macro-action be replaced? Yes when none is running. A running one runs
     to completion (the sortie fuel rule guarantees it can), unless it can no longer achieve
@@ -274,7 +288,7 @@ def check_command(b, i, kind, target, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_u
             return R_HOTSPOT_INACTIVE, False, target, 0
         if uf[b, i, WATER] <= 0.0:
             return R_NO_WATER, False, target, 0
-        if _claims(b, target, i, ui, n_uav) >= prm[P_MAX_PER_HOT]:
+        if _claims(b, target, i, ui, n_uav) >= hotspot_limit(b, target, prm, hf):
             return R_HOTSPOT_TAKEN, False, target, 0
         length, n = plan(b, i, n_bases + n_src + target, uf, ui, ei, geo, tmp)
         if not math.isfinite(length):
@@ -484,6 +498,15 @@ def step_kernel(commands, prm, uf, ui, hf, hi, sf, ef, ei, refusals, so, sof, ge
         ei[b, T] = t
         for k in range(n_hot):
             if hi[b, k, PRESENT] == 0 and hi[b, k, APPEAR_STEP] == t:
+                if prm[P_SLOT_CAP] > 0:  # "an unused fixed-capacity hotspot slot is activated" (paper §5.5)
+                    active = 0
+                    for q in range(n_hot):
+                        if hi[b, q, PRESENT] != 0 and hf[b, q, INTENSITY] > prm[P_I_SAFE]:
+                            active += 1
+                    if active >= prm[P_SLOT_CAP]:
+                        hi[b, k, APPEAR_STEP] = -1  # no unused slot: this arrival never appears
+                        ei[b, ARRIVALS_SKIPPED] += 1
+                        continue
                 hi[b, k, PRESENT] = 1
                 ei[b, ARRIVALS] += 1
                 ef[b, DENOM_I] += hf[b, k, INTENSITY]

@@ -173,21 +173,38 @@ def _sample_bases(sc, rng, core):
 
 
 def _sample_sources(sc, rng, core, bases):
+    """The water sources, one at a time from uniform candidates, under the distance rules as read
+    (docs/assumptions.md, 'Calibration readings'): base_distance_km holds for every base-source pair,
+    for each base's nearest source, or for each source's nearest base; the farthest source from the
+    fire core lies in fire_distance_km (the first source is drawn there, the others within its top)."""
     k, side = sc.scale, sc.map.side_km
     lo, hi = (d * k for d in sc.water.base_distance_km)
-    far = sc.water.fire_distance_max_km * k
+    f_lo, f_hi = (d * k for d in sc.water.fire_distance_km)
+    rule = sc.water.base_distance_rule
     sources = []
-    for _ in range(sc.water.count):
+    for n in range(sc.water.count):
         cand = rng.uniform(0.02 * side, 0.98 * side, size=(4000, 2))
         d_b = np.linalg.norm(cand[:, None] - bases[None], axis=2)
-        ok = (d_b.min(1) >= lo) & (d_b.max(1) <= hi) & (np.linalg.norm(cand - core, axis=1) <= far)
+        if rule == "every_pair":
+            ok = (d_b.min(1) >= lo) & (d_b.max(1) <= hi)
+        elif rule == "source_nearest":
+            ok = (d_b.min(1) >= lo) & (d_b.min(1) <= hi)
+        else:  # base_nearest: no source nearer than lo to any base; each base's nearest checked below
+            ok = d_b.min(1) >= lo
+        d_core = np.linalg.norm(cand - core, axis=1)
+        ok &= (d_core <= f_hi) & ((d_core >= f_lo) if n == 0 else True)
         for prev in sources:  # distinct lakes, at least 2 km (scaled) apart
             ok &= np.linalg.norm(cand - prev, axis=1) >= 2 * k
         idx = np.flatnonzero(ok)
         if idx.size == 0:
             return None
         sources.append(cand[idx[0]])
-    return np.array(sources)
+    sources = np.array(sources)
+    if rule == "base_nearest":
+        nearest = np.linalg.norm(bases[:, None] - sources[None], axis=2).min(axis=1)
+        if (nearest > hi).any():
+            return None
+    return sources
 
 
 def _fire_front(sc, rng, core):

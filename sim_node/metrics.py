@@ -61,6 +61,7 @@ def episode_metrics(sim: C.FireFightSim, b: int = 0) -> dict:
         "hotspots_total": int(present.sum()),
         "hotspots_active": int(ei[C.N_ACTIVE]),
         "arrivals": int(ei[C.ARRIVALS]),
+        "arrivals_skipped": int(ei[C.ARRIVALS_SKIPPED]),
         "failures": int(ei[C.FAILURES]),
         "event_steps": int(ei[C.EVENT_STEPS]),
         "events_by_cause": {name: int(ei[C.EV_TOTAL + c]) for c, name in enumerate(C.EVENT_NAMES)},

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import msgspec
 import yaml
@@ -72,7 +72,9 @@ class Water(_Section):
     quality: tuple[Unit, Unit]
     quality_threshold: Unit
     base_distance_km: Range
-    fire_distance_max_km: Pos
+    # which base-source distances lie in base_distance_km (docs/assumptions.md, 'Calibration readings')
+    base_distance_rule: Literal["every_pair", "base_nearest", "source_nearest"]
+    fire_distance_km: Range  # the farthest source from the fire core lies in this range
 
 
 class Hotspots(_Section):
@@ -85,7 +87,9 @@ class Hotspots(_Section):
     fire_core_region_km: tuple[Range, Range]
     arrival_radius_km: NonNeg
     arrival_interval_min: NonNeg
+    slot_capacity: NonNegInt  # an arrival appears only while fewer hotspots are active; 0: no cap
     max_uavs_per_hotspot: PosInt
+    uavs_per_hotspot_rule: Literal["fixed", "by_intensity"]
 
 
 class Fire(_Section):
@@ -190,7 +194,7 @@ class ScenarioError(ValueError):
 
 
 _RANGE_KEYS = {  # (low, high) pairs that must be ordered
-    ("water", "quality"), ("water", "base_distance_km"), ("hotspots", "intensity_initial"),
+    ("water", "quality"), ("water", "base_distance_km"), ("water", "fire_distance_km"), ("hotspots", "intensity_initial"),
     ("hotspots", "intensity_arrival"), ("hotspots", "priority"), ("hotspots", "fire_front_km"),
     ("nofly", "zone_radius_km"), ("nofly", "ravine_length_km"), ("nofly", "ravine_width_km"),
     ("nofly", "near_fire_km"),

@@ -1,7 +1,9 @@
 """The message boundary: agents that hear only messages, the simulator host, the bus's topic map,
 schedule and link cuts, restarts from the last message, the critic input and the imbalance term,
-and the builders writing exactly their features. The episodes themselves are unchanged by the
-boundary: trajectory hashes equal those recorded before it (tests/data/hierarchy_sha256.json)."""
+and the builders writing exactly their features; and the episodes' regression reference
+(tests/data/hierarchy_sha256.json: recorded before the agents were split out, which changed no
+episode, and rewritten by `bench/hierarchy_hashes.py --write` only with a change meant to change
+episodes, e.g. the calibration's readings)."""
 
 import json
 from pathlib import Path
@@ -26,7 +28,7 @@ REFERENCE = Path(__file__).parent / "data" / "hierarchy_sha256.json"
 
 
 @pytest.mark.parametrize("suite", SUITES)
-def test_the_message_boundary_changed_no_episode(suite):
+def test_episodes_equal_the_regression_reference(suite):
     """Seeds 0-1 here; `python bench/hierarchy_hashes.py --check` runs seeds 0-19 of every suite."""
     ref = json.loads(REFERENCE.read_text())[suite]
     env = HierarchicalEnv(load_scenario(suite))

@@ -69,12 +69,13 @@ def test_batch_of_four_seeds_equals_four_single_runs(suite, make_policy):
 
 @pytest.mark.parametrize("make_policy", POLICIES, ids=lambda p: p.name)
 def test_environment_reset_mid_batch_starts_its_new_episode_afresh(make_policy):
-    """scale-small episodes end in ~75-100 steps: env 0 (seed 0) finishes first and is reset to
-    seed 2 while env 1 (seed 1) is still running; its second episode is seed 2's single run."""
+    """scale-small episodes end in ~45-90 steps: env 0 (seed 5, the shortest for every policy)
+    finishes first and is reset to seed 0 while env 1 (seed 2, the longest) is still running; its
+    second episode is seed 0's single run."""
     sc = load_scenario("scale-small")
     policy = make_policy()
     sim = C.FireFightSim(sc, 2, policy.flight_mode)
-    sim.reset([0, 1])
+    sim.reset([5, 2])
     first = [[_digest(sim, 0)], [_digest(sim, 1)]]
     while not sim.done[0]:
         assert not sim.done[1] and sim.t[0] < 400
@@ -82,7 +83,7 @@ def test_environment_reset_mid_batch_starts_its_new_episode_afresh(make_policy):
         first[0].append(_digest(sim, 0))
         first[1].append(_digest(sim, 1))
     assert not sim.done[1]  # env 1 is mid-episode when env 0 starts again
-    sim.reset([2], env_ids=[0])
+    sim.reset([0], env_ids=[0])
     second = [_digest(sim, 0)]
     while not sim.done.all():
         live = ~sim.done
@@ -92,7 +93,7 @@ def test_environment_reset_mid_batch_starts_its_new_episode_afresh(make_policy):
         if live[1]:
             first[1].append(_digest(sim, 1))
         assert sim.t.max() < 400
-    for trail, seed in ((first[0], 0), (first[1], 1), (second, 2)):
+    for trail, seed in ((first[0], 5), (first[1], 2), (second, 0)):
         alone = _single(sc, make_policy, seed, 400)
         assert alone == trail, f"{make_policy.name} seed {seed}: differs from step {_first_difference(alone, trail)}"
 

@@ -11,6 +11,7 @@ from baselines.reference import ReferencePolicy
 from sim_node import core as C
 from sim_node.episode import run_episode, state_bytes
 from sim_node.scenario import load_scenario
+from simkit import scenario
 
 
 class RandomCommands:
@@ -72,7 +73,10 @@ def _trace(path):
 
 
 def test_two_policies_meet_the_same_instance(tmp_path):
-    sc = load_scenario("dynamic-high")
+    """Arrivals, failures and wind do not depend on the policy. With the text's slot cap an arrival
+    appears only while a slot is unused, which does (tests/test_calibration.py); without the cap
+    the whole exogenous world is the seed's alone."""
+    sc = scenario(tmp_path, extends="dynamic-high", name="dynamic-high", hotspots={"slot_capacity": 0})
     run_episode(sc, 9, ReferencePolicy(), trace=tmp_path / "ref.jsonl")
     run_episode(sc, 9, RandomCommands(1), trace=tmp_path / "rnd.jsonl")
     lay_a, ref = _trace(tmp_path / "ref.jsonl")

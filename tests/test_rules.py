@@ -320,8 +320,8 @@ def test_way_home_stays_affordable_under_the_reference_policy():
     sortie rule, so some land with barely more than the 300 kg reserve."""
     from baselines.reference import ReferencePolicy
     from sim_node.scenario import load_scenario
-    sim = C.FireFightSim(load_scenario("dynamic-high"), 4)
-    sim.reset([0, 1, 2, 3])
+    sim = C.FireFightSim(load_scenario("dynamic-high"), 8)
+    sim.reset(list(range(8)))
     policy = ReferencePolicy()
     while not sim.done.all():
         sim.step(policy(sim))

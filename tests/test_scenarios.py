@@ -24,7 +24,8 @@ def test_every_suite_loads_and_samples_valid_layouts(suite):
         d_core = np.linalg.norm(lay.bases - lay.fire_core, axis=1)
         assert d_core.min() >= 25 * k and d_core.max() > 80 * k
         d_bw = np.linalg.norm(lay.bases[:, None] - lay.sources[None], axis=2)
-        assert d_bw.min() >= 20 * k and d_bw.max() <= 60 * k
+        # docs/assumptions.md, 'Calibration readings': each base's nearest source 20-60 km away
+        assert d_bw.min() >= 20 * k and d_bw.min(axis=1).max() <= 60 * k
         assert np.linalg.norm(lay.sources - lay.fire_core, axis=1).max() <= 75 * k
         n0 = sc.hotspots.initial
         assert len(lay.hotspots) == n0 + sc.n_arrivals

@@ -32,8 +32,9 @@ water:
   count: 3                      # paper §5.1.2: three large fixed water-scooping sites
   quality: [0.6, 1.0]           # assumed: "large" sites read as usable; uniform
   quality_threshold: 0.6        # paper §2.4 (Q_thresh)
-  base_distance_km: [20, 60]    # paper §5.1.2: every base to every source
-  fire_distance_max_km: 75      # paper §5.1.2: fire area to every source
+  base_distance_km: [20, 60]    # paper §5.1.2: "base-to-water-source distances range from 20 to 60 km"
+  base_distance_rule: base_nearest  # reading chosen on calibration seeds (docs/calibration.md): every_pair | base_nearest | source_nearest
+  fire_distance_km: [0, 75]     # paper §5.1.2: "maximum distance between a fire area and a water source reaches 75 km"; reading (calibration): [0, 75] a bound, [70, 75] attained
 
 hotspots:
   initial: 8                    # paper §5.1.2
@@ -45,7 +46,9 @@ hotspots:
   fire_core_region_km: [[20, 50], [50, 80]]  # assumed: x and y ranges, "north-west of the map centre" (y = north)
   arrival_radius_km: 10         # assumed: new hotspots appear within 10 km of the initial fire core
   arrival_interval_min: 0       # paper §5.5; 0 = no new hotspots
-  max_uavs_per_hotspot: 1       # paper §2.4: at most one UAV per hotspot, relaxable
+  slot_capacity: 20             # paper §5.5: "an unused fixed-capacity hotspot slot is activated"; K = 20 slots (paper §3.2)
+  max_uavs_per_hotspot: 1       # paper §2.4: "normally at most one UAV is assigned to a hotspot at a time"
+  uavs_per_hotspot_rule: fixed  # reading (calibration): fixed (max_uavs_per_hotspot) | by_intensity (the drops it still needs)
 
 fire:
   spread: true                  # paper §2.4: on in static and dynamic suites

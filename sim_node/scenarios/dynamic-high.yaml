@@ -5,7 +5,7 @@ hotspots:
 uav:
   failure_prob_per_10min: 0.04    # assumed
 wind:
-  mean_mps: 8                  # assumed
-  fluctuation_mps: 3           # assumed
+  mean_mps: 5                  # paper §5.1.2: the prevailing Force 3 (3.4-5.4 m/s), as in static
+  fluctuation_mps: 3           # paper §5.5: "wind-speed fluctuations ... according to the specified intensity"; +-3 m/s assumed
 time:
   step_limit_min: 500           # paper §5.5: limit extended to 500 min

@@ -5,5 +5,5 @@ hotspots:
 uav:
   failure_prob_per_10min: 0.02    # assumed
 wind:
-  mean_mps: 6                  # assumed
-  fluctuation_mps: 2           # assumed
+  mean_mps: 5                  # paper §5.1.2: the prevailing Force 3 (3.4-5.4 m/s), as in static
+  fluctuation_mps: 2           # paper §5.5: "wind-speed fluctuations ... according to the specified intensity"; +-2 m/s assumed
