@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Every suite x every method on the same seeded instances: the numbers of docs/RESULTS.md.
 #   bash bench/run_suites.sh [RUNS=50] [OUT=out/results]
-# Budget on the 2-core development machine: 50 runs took 9 min (measured 2026-12-14).
+# Budget on the 2-core development machine: 50 runs took 9 min idle (2026-12-14), about 35 min
+# shared with other work on the calibrated suites (2026-12-15).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 RUNS=${1:-50}
