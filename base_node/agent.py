@@ -43,6 +43,16 @@ class BaseAgent(Agent):
                 raise ValueError(f"{msg.SCHEMA}: field `$.uav` is {msg.uav}, not a UAV of base {self.id}")
             self.status[msg.uav] = msg  # monitoring only: decisions read the world state
 
+    def restore(self, msg: UavStatus) -> None:
+        """A restarted base takes one UAV's task in force back from that UAV's latest status: its
+        own BaTask writers died with it, the UAV's status carries the task it holds and the drop
+        count it was given with (docs/interfaces.md, 'Restarts')."""
+        if msg.uav not in self.mine:
+            raise ValueError(f"{msg.SCHEMA}: field `$.uav` is {msg.uav}, not a UAV of base {self.id}")
+        if not -1 <= msg.hotspot < self.n_hot:
+            raise ValueError(f"{msg.SCHEMA}: field `$.hotspot` is {msg.hotspot}, out of range")
+        self.tasks[msg.uav], self.task_drops[msg.uav] = msg.hotspot, msg.drops_at_tasking
+
     def deciding(self) -> bool:
         return ba_decides(self.levels.intervals, self.t, self.event, self.event_before)
 

@@ -16,7 +16,9 @@ from typing import Annotated, ClassVar
 
 import msgspec
 
-VERSION = 2  # 2: BaTask carries the drop count at tasking; a BaSummary at every BA decision
+VERSION = 3  # 2: BaTask carries the drop count at tasking; a BaSummary at every BA decision
+#             3: UavStatus echoes the task in force with its drop count at tasking (a restarted base
+#                takes its UAVs' tasks back from their latest status: docs/interfaces.md, 'Restarts')
 
 NonNegInt = Annotated[int, msgspec.Meta(ge=0)]
 Index = Annotated[int, msgspec.Meta(ge=-1)]  # -1 = none
@@ -115,7 +117,9 @@ class UavCommand(Envelope, kw_only=True):
 
 
 class UavStatus(Envelope, kw_only=True):
-    """UAV -> its base, every step: what it is doing and what it has left."""
+    """UAV -> its base, every step: what it is doing and what it has left, and the task it holds
+    (`hotspot`, -1 none) with the drop count its base gave it with (`drops_at_tasking`), so the
+    latest status alone gives a restarted base its UAV's task back."""
     SCHEMA: ClassVar[str] = "firefight/uav_status"
     episode_id: str
     uav: NonNegInt
@@ -124,6 +128,7 @@ class UavStatus(Envelope, kw_only=True):
     fuel_kg: Annotated[float, msgspec.Meta(ge=0)]
     water_kg: Annotated[float, msgspec.Meta(ge=0)]
     hotspot: Index
+    drops_at_tasking: NonNegInt
 
 
 class BaSummary(Envelope, kw_only=True):

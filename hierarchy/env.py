@@ -70,10 +70,13 @@ class HierarchicalEnv:
         self.done = True
 
     def use(self, policies: dict, greedy: bool) -> None:
-        """Give every agent its level's policy (for `Agent.choose`); takes effect at reset."""
+        """Give every agent its level's policy (for `Agent.choose`); takes effect at reset. A level's
+        entry is one policy for all its agents, or a list with one per agent (independent actors,
+        or one loaded TorchScript module per agent as each node holds its own)."""
         for level, agents in self.agents.items():
             for a in agents:
-                a.policy, a.greedy = policies[level], greedy
+                p = policies[level]
+                a.policy, a.greedy = (p[a.id] if isinstance(p, (list, tuple)) else p), greedy
 
     # ------------------------------------------------------------------ links
     def cut(self, a: str, b: str) -> None:

@@ -16,13 +16,13 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import msgspec
 import numpy as np
 
 from base_node import ba as BA
 from command_center_node import cca as CCA
 from firefight_msgs_json import WorldState
 from hierarchy.env import LEVELS, HierarchicalEnv
+from hierarchy.trace import step_line
 from sim_node.episode import EpisodeResult, History, state_bytes
 from sim_node.metrics import episode_metrics
 from uav_node import ua as UA
@@ -79,10 +79,6 @@ def random_masked(caps) -> HierarchyMethod:
 TRANSPORT_FIELDS = ("sender", "boot_id", "seq")
 
 
-def _message_record(msg) -> dict:
-    return msgspec.to_builtins(msg)
-
-
 def run_hierarchy(env: HierarchicalEnv, method: HierarchyMethod, seed: int, *,
                   trace: str | Path | None = None, record: bool = False) -> EpisodeResult:
     """One episode of the hierarchy, each agent choosing with its own copy of its level's policy;
@@ -113,16 +109,8 @@ def run_hierarchy(env: HierarchicalEnv, method: HierarchyMethod, seed: int, *,
             if history is not None:
                 history.record(env.sim, 0)
             if out:
-                out.write(json.dumps({
-                    "step": log.step,
-                    "decided": log.decided,
-                    "messages": [_message_record(m) for m in log.messages],
-                    "dropped": [[_message_record(m), rx] for m, rx in log.dropped],
-                    "commands": log.commands[0].tolist(),
-                    "refused": env.sim.so[0, :, 0].tolist(),
-                    "rewards": {"cca": env.rewards["cca"], "ba": env.rewards["ba"].tolist(),
-                                "ua": env.rewards["ua"].tolist()},
-                }) + "\n")
+                out.write(json.dumps(step_line(log.step, log.decided, log.messages, log.dropped, log.commands[0],
+                                               env.sim.so[0, :, 0], env.rewards)) + "\n")
     finally:
         if out:
             out.close()

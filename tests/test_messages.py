@@ -5,7 +5,8 @@ import json
 import pytest
 
 from firefight_msgs_json import (BaSummary, BaTask, CcaAssignment, EpisodeLayout, Event, MessageError,
-                                 Outbox, UavCommand, UavStatus, WorldState, decode, encode)
+                                 Outbox, UavCommand, UavStatus, VERSION, WorldState, decode,
+                                 encode)
 from sim_node import core as C
 from sim_node.scenario import load_scenario
 from sim_node.view import layout_message, world_message
@@ -26,7 +27,8 @@ def test_every_message_round_trips(world):
             o.make(CcaAssignment, 6, episode_id="e", hotspot_id=[0, 3], base=[2, 1]),
             o.make(BaTask, 6, episode_id="e", base=1, uav=4, hotspot=3, drops_at_tasking=2),
             o.make(UavCommand, 7, episode_id="e", uav=4, kind=C.GOTO_WATER, target=1),
-            o.make(UavStatus, 7, episode_id="e", uav=4, base=1, status=1, fuel_kg=2987.5, water_kg=0.0, hotspot=3),
+            o.make(UavStatus, 7, episode_id="e", uav=4, base=1, status=1, fuel_kg=2987.5, water_kg=0.0, hotspot=3,
+                   drops_at_tasking=1),
             o.make(BaSummary, 12, episode_id="e", base=1, uavs=3, available=0, failed=1,
                    mean_fuel_ratio=0.7, unserved_hotspots=[3]),
             o.make(Event, 13, episode_id="e", causes=["uav_failure"])]
@@ -48,7 +50,7 @@ def test_floats_survive_json_bit_for_bit(world):
     ("uav", "four", "Expected `int`, got `str` - at `$.uav`"),
     ("target", -3, "Expected `int` >= -1 - at `$.target`"),
     ("schema", "firefight/uav_status", "field `$.schema` is 'firefight/uav_status'"),
-    ("version", 1, "field `$.version` is 1, this build reads 2"),
+    ("version", 1, f"field `$.version` is 1, this build reads {VERSION}"),
     ("colour", "red", "Object contains unknown field `colour`"),
 ])
 def test_corrupted_command_names_the_field(field, value, expected):
@@ -68,7 +70,8 @@ def test_nan_infinity_and_bad_json_are_refused(world):
         with pytest.raises(MessageError, match="not valid JSON"):
             decode(bad, WorldState)
     nan = Outbox("uav_1", 1).make(UavStatus, 1, episode_id="e", uav=1, base=0, status=0,
-                                  fuel_kg=float("nan"), water_kg=0.0, hotspot=-1)
+                                  fuel_kg=float("nan"), water_kg=0.0, hotspot=-1,
+                                  drops_at_tasking=0)
     with pytest.raises(MessageError, match=r"at `\$.fuel_kg`"):  # encoded as null, refused on decode
         decode(encode(nan), UavStatus)
 

@@ -69,4 +69,5 @@ class UavAgent(Agent):
         return [self.outbox.make(UavCommand, self.t, episode_id=eid, uav=i, kind=kind, target=target),
                 self.outbox.make(UavStatus, self.t, episode_id=eid, uav=i, base=self.home,
                                  status=int(view.ui[0, i, C.STATUS]), fuel_kg=float(view.uf[0, i, C.FUEL]),
-                                 water_kg=float(view.uf[0, i, C.WATER]), hotspot=int(self.task))]
+                                 water_kg=float(view.uf[0, i, C.WATER]), hotspot=int(self.task),
+                                 drops_at_tasking=int(self.task_drops))]
