@@ -71,6 +71,24 @@ def _random(scenario):
     return HierarchyRun(scenario, random_masked)
 
 
+def _torchscript(scenario, folder, greedy):
+    from hierarchy.config import load_levels
+    from hierarchy.runner import torchscript
+    from training.policy_folder import PolicyFolderError
+    try:
+        return HierarchyRun(scenario, lambda caps: torchscript(folder, load_levels(), scenario, greedy))
+    except PolicyFolderError as e:
+        raise BadMethodValue(f"{'hmappo' if greedy else 'hmappo_sample'}={folder}: {e}") from None
+
+
+def _hmappo(scenario, folder):
+    return _torchscript(scenario, folder, True)
+
+
+def _hmappo_sample(scenario, folder):
+    return _torchscript(scenario, folder, False)
+
+
 @dataclass(frozen=True)
 class Method:
     """One registry entry.
@@ -95,6 +113,11 @@ METHODS: dict[str, Method] = {
     "astar_greedy": Method(_astar_greedy, help="the paper's A*+Greedy baseline (§5.3), planned flight"),
     "scripted": Method(_scripted, help="the three-level hierarchy with scripted policies"),
     "random": Method(_random, help="the three-level hierarchy with masked random policies"),
+    "hmappo": Method(_hmappo, value="DIR", help="the hierarchy with the exported TorchScript policies of a policy "
+                                                "folder (training/policy_folder.py), argmax, each agent at batch 1 "
+                                                "on one torch thread, as the nodes run them"),
+    "hmappo_sample": Method(_hmappo_sample, value="DIR", help="as hmappo=DIR, each agent sampling its masked heads "
+                                                              "with its own seeded generator"),
 }
 
 

@@ -54,6 +54,7 @@ class AgentInbox:
         self.episode: str | None = None
         self.held: list = []
         self.malformed = self.refused = 0  # messages dropped, with the reason logged
+        self.explain = True                # write Result.explanation (a node logging at debug level)
         self._new_episode()
 
     def _new_episode(self) -> None:
@@ -202,7 +203,8 @@ class AgentInbox:
         action = a.choose(turn)
         result.published = a.act(action)
         self.decided_step = a.t
-        result.explanation = explain(a, turn, action, result.published)
+        if self.explain:
+            result.explanation = explain(a, turn, action, result.published)
 
 
 # ---------------------------------------------------------------------- debug explanations

@@ -75,6 +75,33 @@ def random_masked(caps) -> HierarchyMethod:
     return HierarchyMethod("random", {lv: RandomPolicy() for lv in LEVELS})
 
 
+def torchscript(folder, levels, scenario, greedy: bool = True) -> HierarchyMethod:
+    """Exported TorchScript policies (training/policy_folder.py) as the nodes run them: every agent
+    its own loaded module at batch 1, on one torch thread; argmax, or sampled with each agent's
+    seeded generator when not greedy. Refuses a folder exported for another observation spec
+    (PolicyFolderError naming both hashes)."""
+    from training.policy_folder import load_policy_folder, use_one_thread
+    use_one_thread()
+    folder = load_policy_folder(folder, levels, scenario.name)
+    policies = {"cca": [folder.policy("cca", 0)],
+                "ba": [folder.policy("ba", j) for j in range(scenario.n_bases)],
+                "ua": [folder.policy("ua", i) for i in range(scenario.n_uavs)]}
+    return HierarchyMethod("hmappo" if greedy else "hmappo_sample", policies, greedy=greedy)
+
+
+def agent_policy(spec: str, level: str, agent: int, levels, scenario, sample: bool = False):
+    """One agent's policy from a node's `policy` parameter: "scripted", "random" or a policy folder;
+    returns (policy, greedy). A folder's policy is argmax unless `sample`."""
+    caps = levels.capacities_for(scenario.name)
+    if spec == "scripted":
+        return ScriptedPolicy(level, caps), True
+    if spec == "random":
+        return RandomPolicy(), False
+    from training.policy_folder import load_policy_folder, use_one_thread
+    use_one_thread()
+    return load_policy_folder(spec, levels, scenario.name).policy(level, agent), not sample
+
+
 # transport fields: differ between runs and processes without the episode differing (docs/spaces.md)
 TRANSPORT_FIELDS = ("sender", "boot_id", "seq")
 

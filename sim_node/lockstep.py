@@ -21,10 +21,14 @@ Per tick it records the latency from publishing the world state to having every 
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
 from firefight_msgs_json import UavCommand
+from sim_node.episode import state_bytes
 from sim_node.host import SimulatorHost
+from sim_node.metrics import episode_metrics
 
 MODES = ("lockstep", "realtime")
 
@@ -52,6 +56,7 @@ class Lockstep:
 
     def start(self, seed: int, now: float) -> list:
         out = self.host.reset(seed)
+        self.digest = hashlib.sha256(state_bytes(self.host.sim, 0))
         self.pending: list[UavCommand] = []
         self.valid: set[int] = set()
         self.timeouts: list[tuple[int, list[int]]] = []   # (step, UAVs whose command was missing)
@@ -99,11 +104,19 @@ class Lockstep:
         if missing and self.mode == "lockstep":
             self.timeouts.append((self.t, missing))
         out = self.host.step(self.pending)
+        self.digest.update(state_bytes(self.host.sim, 0))
         self.pending, self.valid = [], set()
         if self.host.done:
             self.running = False
             self.ended_at = now
         return out
+
+    def metrics(self, method: str) -> dict:
+        """The episode's metrics as `firefight sim` reports them (hierarchy/runner.py)."""
+        m = episode_metrics(self.host.sim, 0)
+        m["method"] = method
+        m["trajectory_sha256"] = self.digest.hexdigest()
+        return m
 
     def stats(self) -> dict:
         """The transport's figures for the episode (docs/interfaces.md, 'Lockstep')."""

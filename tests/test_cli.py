@@ -107,7 +107,7 @@ def test_a_value_for_a_method_that_takes_none_is_a_clear_error(tmp_path, command
 
 
 def test_a_method_can_declare_a_value(monkeypatch):
-    """How a learned policy (`hmappo=DIR`) will plug in: its entry names the value it needs."""
+    """A method that needs a value (a learned policy, `hmappo=DIR`) names it in its entry."""
     from evaluation import methods as registry
 
     seen = []
@@ -119,8 +119,10 @@ def test_a_method_can_declare_a_value(monkeypatch):
     for spec in ("needs_dir", "needs_dir="):
         with pytest.raises(registry.BadMethodValue, match=r"method 'needs_dir' needs an argument: needs_dir=DIR"):
             registry.parse_method(spec)
-    with pytest.raises(registry.MethodError, match="unknown method 'hmappo'"):
-        registry.parse_method("hmappo=out/model")
+    assert registry.parse_method("hmappo=out/model") == ("hmappo", "out/model")
+    assert "hmappo=DIR" in registry.known_methods()
+    with pytest.raises(registry.BadMethodValue, match=r"method 'hmappo' needs an argument: hmappo=DIR"):
+        registry.parse_method("hmappo")
 
 
 def test_spaces_refuses_an_unknown_suite(capsys):

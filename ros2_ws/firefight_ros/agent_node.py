@@ -1,0 +1,91 @@
+"""What the CCA, base and UAV nodes share: one agent of the hierarchy on the graph.
+
+An `AgentNode` declares its parameters up front, builds its level's agent (command_center_node/,
+base_node/, uav_node/ `agent.py`) with its policy, subscribes and publishes what the topic map says
+(firefight_msgs_json/topics.py) and hands every message to the agent's inbox
+(hierarchy/inbox.py), which decides when the agent's input for a step is complete. The node holds
+no decision logic: it moves bytes between DDS and the inbox, publishes what the agent says, and
+logs. A message that is malformed, stale or refused by the agent is logged with the reason and
+dropped; the agent's state is unchanged. An unexpected error in a callback is logged and the node
+keeps running (the simulator's lockstep timeout then covers the step).
+
+Parameters (all read-only; `ros2_ws/params.yaml`):
+  suite, scenario_file, levels_file  the scenario and levels, the same for every node of a graph
+  policy                             "scripted" (default), "random", or a policy folder (training/policy_folder.py)
+  sample                             with a policy folder: sample the masked heads with the agent's
+                                     seeded generator instead of argmax (default false)
+  base_id / uav_id                   the base and UAV nodes' index
+Its recurrent state and generator live in the agent; a restarted node starts them afresh.
+"""
+
+from __future__ import annotations
+
+import time
+from functools import partial
+
+from rclpy.logging import LoggingSeverity
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from firefight_msgs_json import encode
+from firefight_msgs_json.topics import TopicMap
+from firefight_ros.params import ParameterError, declare, declare_world
+from firefight_ros.qos import profile
+from hierarchy.inbox import AgentInbox
+from hierarchy.runner import agent_policy
+
+
+def boot_id() -> int:
+    """The sender's start time in microseconds: a restarted node's boot id is larger (firefight_msgs_json/ordering.py)."""
+    return time.time_ns() // 1000
+
+
+class AgentNode(Node):
+    level = ""
+
+    def __init__(self, default_name: str, node_name: str | None = None, **kwargs):
+        super().__init__(node_name or default_name, **kwargs)
+        self.scenario, self.levels = declare_world(self)
+        self.policy_spec = declare(self, "policy", "scripted",
+                                   "scripted, random, or a policy folder (training/policy_folder.py)")
+        self.sample = declare(self, "sample", False, "with a policy folder: sample the masked heads (default argmax)")
+        agent_id = self.declare_agent_id()
+        try:
+            policy, greedy = agent_policy(self.policy_spec, self.level, agent_id, self.levels, self.scenario,
+                                          self.sample)
+        except ValueError as e:  # PolicyFolderError: a missing folder, an obs_spec_hash mismatch, ...
+            raise ParameterError(f"parameter policy: {e}") from None
+        self.agent = self.make_agent(agent_id, policy, greedy, boot_id())
+        self.inbox = AgentInbox(self.agent)
+        self.topics = TopicMap(self.scenario)
+        self.out = {t.name: self.create_publisher(String, t.name, profile(t.qos))
+                    for t in self.topics.publications(self.agent.name)}
+        self.subs = [self.create_subscription(String, t.name, partial(self.on_message, t.message),
+                                              profile(t.qos, reader=True))
+                     for t in self.topics.subscriptions(self.agent.name) if t.message is not None]
+        self.debug = self.get_logger().get_effective_level() <= LoggingSeverity.DEBUG
+        self.inbox.explain = self.debug
+        self.get_logger().info(
+            f"{self.agent.name}: policy {self.policy_spec} ({'argmax' if greedy else 'sampled'}), "
+            f"suite {self.scenario.name}; {len(self.subs)} subscriptions, {len(self.out)} publishers")
+
+    # the level's node says which agent it hosts
+    def declare_agent_id(self) -> int:
+        raise NotImplementedError
+
+    def make_agent(self, agent_id: int, policy, greedy: bool, boot: int):
+        raise NotImplementedError
+
+    def on_message(self, kind, msg: String) -> None:
+        log = self.get_logger()
+        try:
+            result = self.inbox.offer(msg.data, kind)
+        except Exception as e:  # a fault of ours, not bad input: keep the node and its state
+            log.error(f"{self.agent.name}: could not take a {kind.SCHEMA} message: {type(e).__name__}: {e}")
+            return
+        for severity, text in result.notes:
+            {"warn": log.warning, "info": log.info}.get(severity, log.debug)(text)
+        for m in result.published:
+            self.out[self.topics.topic_of(m)].publish(String(data=encode(m).decode()))
+        if result.published and self.debug:
+            log.debug(result.explanation)

@@ -1,0 +1,252 @@
+"""The simulator node: owns FireFightSim (`SimulatorHost`, sim_node/host.py) on the ROS 2 graph and
+steps it by the rule of sim_node/lockstep.py.
+
+    ros2 run firefight sim_node --ros-args -p seed:=3 [-p mode:=realtime -p realtime_factor:=10.0]
+    python -m sim_node.node --ros-args -r __node:=sim -r __ns:=/firefight --params-file ros2_ws/params.yaml
+
+Publishes /clock (sim time: 10 s per step), /firefight/layout, /firefight/world_state every step
+(and a last one with `done`) and /firefight/events; hears every /firefight/uav_<i>/command
+(docs/interfaces.md). It starts the episode once every node of the topic map has matched (or fails
+after `start_timeout_s`), so no command is lost to discovery. With `trace_file` it also hears every
+agent topic and writes the episode's trace in the in-process format (hierarchy/trace.py), so
+`firefight diff` compares a graph run with `firefight sim`. At the end it writes `result_file`
+(the metrics of `firefight sim` and the transport's figures) and logs the metrics.
+
+Parameters (read-only; ros2_ws/params.yaml): suite, scenario_file, levels_file, seed, flight_mode,
+mode (lockstep | realtime), lockstep_timeout_s, realtime_factor, start_timeout_s, trace_file,
+result_file, method (the label in the metrics), exit_when_done, trace_drain_s.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import time
+
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import String
+
+from firefight_msgs_json import MessageError, UavCommand, decode, encode
+from firefight_msgs_json.ordering import StreamOrder
+from firefight_msgs_json.topics import CLOCK, CLOCK_QOS, TopicMap, command_topic, layout_topic, world_topic
+from firefight_ros.agent_node import boot_id
+from firefight_ros.params import ParameterError, declare, declare_path, declare_world
+from firefight_ros.qos import profile
+from firefight_ros.run import main_for
+from hierarchy.trace import GraphTrace
+from sim_node.host import SimulatorHost
+from sim_node.lockstep import MODES, Lockstep
+
+
+class SimNode(Node):
+    def __init__(self, node_name: str | None = None, **kwargs):
+        super().__init__(node_name or "sim_node", **kwargs)
+        self.created = time.monotonic()
+        self.scenario, self.levels = declare_world(self)
+        seed = declare(self, "seed", 0, "the episode's layout seed (evaluation uses 0..N-1)")
+        flight_mode = declare(self, "flight_mode", "planned", "planned (around no-fly zones) or direct")
+        mode = declare(self, "mode", "lockstep", f"one of {', '.join(MODES)}")
+        timeout = self._number("lockstep_timeout_s", 5.0, "lockstep: wall seconds to wait for a step's commands")
+        factor = self._number("realtime_factor", 1.0, "realtime: sim seconds per wall second")
+        self.start_timeout = self._number("start_timeout_s", 120.0, "wall seconds to wait for every node to "
+                                                                    "match before starting; 0 waits for ever")
+        self.drain_s = self._number("trace_drain_s", 5.0, "wall seconds to wait at the end for the step "
+                                                          "messages still in flight (trace_file)")
+        self.trace_file = declare_path(self, "trace_file", "write the episode's trace (JSON lines) here")
+        self.result_file = declare_path(self, "result_file", "write the metrics and the transport's figures here")
+        self.method = declare(self, "method", "graph", "the method label in the metrics (scripted, hmappo, ...)")
+        self.exit_when_done = declare(self, "exit_when_done", False, "stop spinning when the episode ends")
+        if mode not in MODES:
+            raise ParameterError(f"parameter mode is {mode!r}: expected one of {', '.join(MODES)}")
+        if timeout <= 0 or factor <= 0:
+            raise ParameterError(f"parameters lockstep_timeout_s ({timeout}) and realtime_factor ({factor}) "
+                                 f"must be > 0")
+        if not isinstance(seed, int) or seed < 0:
+            raise ParameterError(f"parameter seed is {seed!r}: a seed is a non-negative integer")
+        if flight_mode not in ("planned", "direct"):
+            raise ParameterError(f"parameter flight_mode is {flight_mode!r}: expected planned or direct")
+        self.lock = Lockstep(SimulatorHost(self.scenario, flight_mode, boot_id()), mode, timeout, factor)
+        self.seed = seed
+        self.topics = TopicMap(self.scenario)
+        self.order = StreamOrder()
+        self.malformed = 0
+        self.out = {t.name: self.create_publisher(String, t.name, profile(t.qos))
+                    for t in self.topics.publications("sim") if t.message is not None}
+        self.clock_pub = self.create_publisher(ClockMsg, CLOCK, profile(CLOCK_QOS))
+        self.command_subs = [self.create_subscription(String, command_topic(i), self.on_command,
+                                                      profile(self.topics.by_name[command_topic(i)].qos, reader=True))
+                             for i in range(self.scenario.n_uavs)]
+        self.trace = None
+        if self.trace_file:  # the recorder hears every agent topic, commands included
+            self.trace = GraphTrace(self.scenario, self.levels, self.lock.host.sim)
+            self.record_subs = [self.create_subscription(String, t.name, lambda m, k=t.message: self.on_heard(k, m),
+                                                         profile(t.qos, reader=True))
+                                for t in self.topics.firefight_topics()
+                                if t.publisher != "sim" and t.message is not UavCommand]
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.finished = Future() if self.exit_when_done else None
+        self.failed = False
+        self.step_timer = None
+        self.waited_log = 0.0
+        self.start_timer = self.create_timer(0.1, self.wait_for_graph, clock=self.steady)
+        self.get_logger().info(f"sim: suite {self.scenario.name}, seed {seed}, {mode}, waiting for "
+                               f"{1 + self.scenario.n_bases + self.scenario.n_uavs} agent nodes")
+
+    def _number(self, name: str, default: float, description: str) -> float:
+        self.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=True,
+                                                                  dynamic_typing=True))
+        value = self.get_parameter(name).value
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
+            raise ParameterError(f"parameter {name} is {value!r}: expected a non-negative number ({description})")
+        return float(value)
+
+    # ------------------------------------------------------------------ start-up
+    def unmatched(self) -> list[str]:
+        """What the graph still lacks: every topic's publisher and subscribers, and this node's own
+        publishers and subscriptions matched."""
+        missing = []
+        agents = 1 + self.scenario.n_bases + self.scenario.n_uavs
+        for name in (layout_topic(), world_topic()):
+            n = self.out[name].get_subscription_count()
+            if n < agents:
+                missing.append(f"{name}: {n} of {agents} subscribers matched")
+        for i, sub in enumerate(self.command_subs):
+            if sub.get_publisher_count() < 1:
+                missing.append(f"{command_topic(i)}: no publisher matched (uav_{i})")
+        for t in self.topics.firefight_topics():
+            if t.publisher == "sim":
+                continue
+            need = len(t.subscribers) + (self.trace is not None and "sim" not in t.subscribers)
+            pubs, subs = self.count_publishers(t.name), self.count_subscribers(t.name)
+            if pubs < 1 or subs < need:
+                missing.append(f"{t.name}: {pubs} publisher(s) ({t.publisher}), {subs} of {need} subscribers")
+        return missing
+
+    def wait_for_graph(self) -> None:
+        missing = self.unmatched()
+        waited = time.monotonic() - self.created
+        if not missing:
+            self.start_timer.cancel()
+            self.start(waited)
+        elif self.start_timeout and waited > self.start_timeout:
+            self.start_timer.cancel()
+            self.get_logger().error(f"sim: the graph did not match within {self.start_timeout:.0f} s; missing: "
+                                    + "; ".join(missing))
+            self.failed = True
+            self._finish_future()
+        elif waited - self.waited_log > 5.0:
+            self.waited_log = waited
+            self.get_logger().info(f"sim: waiting for the graph ({waited:.0f} s): {len(missing)} missing, e.g. "
+                                   f"{missing[0]}")
+
+    def start(self, waited: float) -> None:
+        self.startup_s = waited
+        out = self.lock.start(self.seed, time.monotonic())
+        if self.trace is not None:
+            self.trace.start(out)
+        self.publish(out)
+        period = self.lock.timeout_s if self.lock.mode == "lockstep" else self.lock.period_s
+        self.step_timer = self.create_timer(period, self.on_step_timer, clock=self.steady)
+        self.get_logger().info(f"sim: every node matched after {waited:.2f} s; episode {self.lock.host.layout.episode_id}"
+                               f" started ({self.scenario.step_limit} steps at most)")
+
+    # ------------------------------------------------------------------ stepping
+    def publish(self, msgs: list) -> None:
+        for m in msgs:
+            self.out[self.topics.topic_of(m)].publish(String(data=encode(m).decode()))
+        sim_s = self.lock.t * self.scenario.time.dt_s
+        self.clock_pub.publish(ClockMsg(clock=Time(sec=int(sim_s), nanosec=int((sim_s % 1) * 1e9))))
+        self.lock.published(time.monotonic())
+
+    def on_command(self, msg: String) -> None:
+        try:
+            cmd = decode(msg.data, UavCommand)
+        except MessageError as e:
+            self.malformed += 1
+            self.get_logger().warning(f"sim: dropped a command: {e}")
+            return
+        why = self.order.check(cmd)
+        if why:
+            self.malformed += 1
+            self.get_logger().warning(f"sim: dropped {why}")
+            return
+        if self.trace is not None:
+            self.trace.heard(cmd)
+        self.lock.hear(cmd, time.monotonic())
+        if self.lock.mode == "lockstep" and self.lock.due(time.monotonic()):
+            self.advance()
+
+    def on_heard(self, kind, msg: String) -> None:
+        try:
+            self.trace.heard(decode(msg.data, kind))
+        except MessageError as e:
+            self.get_logger().warning(f"sim: the recorder dropped a message: {e}")
+
+    def on_step_timer(self) -> None:
+        if self.lock.running and (self.lock.mode == "realtime" or self.lock.due(time.monotonic())):
+            self.advance()
+
+    def advance(self) -> None:
+        t = self.lock.t
+        out = self.lock.advance(time.monotonic())
+        if self.lock.timeouts and self.lock.timeouts[-1][0] == t:
+            self.get_logger().warning(f"sim: lockstep timeout at step {t}: no command from "
+                                      f"{', '.join(f'uav_{i}' for i in self.lock.timeouts[-1][1])}; "
+                                      f"their commands in force stand")
+        if self.trace is not None:
+            self.trace.stepped(self.lock.host.last_commands)
+            self.trace.published(out)
+        self.publish(out)
+        if self.lock.mode == "lockstep":
+            self.step_timer.reset()
+        if self.lock.t % 100 == 0:
+            self.get_logger().info(f"sim: step {self.lock.t}")
+        if self.lock.done:
+            self.step_timer.cancel()
+            self.ended = time.monotonic()
+            self.drain_timer = self.create_timer(0.05, self.drain, clock=self.steady)
+
+    # ------------------------------------------------------------------ the end
+    def drain(self) -> None:
+        """Wait for the step messages still in flight (the recorder), then report."""
+        if self.trace is not None and self.trace.missing() and time.monotonic() - self.ended < self.drain_s:
+            return
+        self.drain_timer.cancel()
+        self.report()
+
+    def report(self) -> None:
+        metrics = self.lock.metrics(self.method)
+        graph = self.lock.stats()
+        graph.update(startup_s=self.startup_s, malformed_commands=self.malformed,
+                     peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+        if self.trace is not None:
+            graph["trace_messages_missing"] = self.trace.missing()
+            self.trace.write(self.trace_file)
+        if self.result_file:
+            with open(self.result_file + ".tmp", "w") as f:
+                json.dump({"metrics": metrics, "graph": graph}, f, indent=2)
+            os.replace(self.result_file + ".tmp", self.result_file)
+        self.get_logger().info(
+            f"sim: episode over after {metrics['steps']} steps, J {metrics['J']:.4g}, containment "
+            f"{metrics['containment_pct']:.2f} %, {graph['lockstep_timeouts']} lockstep timeouts, tick latency "
+            f"median {graph['tick_latency_ms_median'] or 0:.1f} ms")
+        self._finish_future()
+
+    def _finish_future(self) -> None:
+        if self.finished is not None and not self.finished.done():
+            self.finished.set_result(True)
+
+    def exit_code(self) -> int:
+        return 1 if self.failed else 0
+
+
+main = main_for(SimNode)
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,211 @@
+"""The H-MAPPO-LSTM networks (paper §4.1-4.2; docs/spaces.md), plain PyTorch.
+
+Actor, one per level (or per agent):
+
+    obs -> encoder -> 2-layer LSTM(256) -> FC 128 -> FC 64 (ReLU) -> logits over the level's heads, masked
+
+- The encoder reads the level's observation layout (`hierarchy/obs_spec.py::level_specs`). Each
+  entity segment (hotspot, base, UAV, source, neighbour slots) goes through a 1-D CNN over its
+  slots: two convolutions of kernel 1, i.e. one small MLP shared by every slot (the paper's
+  "two-layer CNN on the wildfire situation"), flattened so that the slot order the heads refer to
+  is kept. The vector segments (mission time, base status, the UA's own state and BA command) go
+  through a 3-layer MLP. The two are concatenated.
+- Heads: one linear layer gives every head's logits side by side in the order of the level's
+  `heads` (CCA: K heads of M bases; BA: UAV then hotspot; UA: macro then source). Entries the mask
+  rules out are set to `MASKED`, so a softmax gives them probability 0 and argmax never picks them;
+  `hierarchy/agent.py::select` samples each applicable head.
+- Recurrent state: `(h, c)`, each `(B, layers, hidden)`, batch-first, passed in and returned
+  explicitly (never kept in the module), so one module serves any number of agents.
+
+Two forms of the same weights:
+
+- `Actor`, the training form: `forward(obs, mask, state)` for one step and `forward_sequence` for
+  sequences (one `nn.LSTM` call over T steps, as PPO's recurrent mini-batches need; sequences are
+  chunked at episode boundaries, so no reset happens inside one).
+- `StepActor` (`Actor.step_form()`), the deployment form that `export_actor` scripts to TorchScript:
+  the LSTM as two `nn.LSTMCell`s carrying the same weights. At batch 1 on one CPU thread a call to
+  `nn.LSTM` has a large fixed cost (oneDNN), two scripted cells much less (bench/bench_policy.py).
+
+Critic, one per level, shared by its agents: input -> FC 512 -> 2-layer LSTM(512) -> FC 256/128/64 -> 1.
+
+    spec = level_specs(load_levels(), "static")["ua"]
+    actor = Actor(spec)
+    logits, state = actor(obs, mask, actor.initial_state(obs.shape[0]))
+    export_actor(actor, "ua.pt")            # loadable with torch.jit.load alone
+"""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+from torch import Tensor, nn
+
+MASKED = -1e9  # the logit of an action the mask rules out
+
+
+class SlotCNN(nn.Module):
+    """A 1-D CNN over the slots of one entity segment of the observation: two convolutions of
+    kernel 1 along the slot axis (written as linear layers over each slot's features, the same
+    operation), ReLU, flattened to (B, slots * channels)."""
+
+    def __init__(self, offset: int, slots: int, width: int, channels: int):
+        super().__init__()
+        self.offset, self.slots, self.width, self.channels = offset, slots, width, channels
+        self.conv1 = nn.Linear(width, channels)
+        self.conv2 = nn.Linear(channels, channels)
+
+    def forward(self, obs: Tensor) -> Tensor:
+        b = obs.shape[0]
+        x = obs[:, self.offset:self.offset + self.slots * self.width].reshape(b, self.slots, self.width)
+        x = torch.relu(self.conv2(torch.relu(self.conv1(x))))
+        return x.reshape(b, self.slots * self.channels)
+
+
+class Encoder(nn.Module):
+    """Entity segments through their SlotCNNs, vector segments through a 3-layer MLP, concatenated."""
+
+    def __init__(self, spec: dict, channels: int = 32, vector_hidden: int = 64):
+        super().__init__()
+        cnns, vector, offset = [], [], 0
+        for seg in spec["segments"]:
+            width = len(seg["fields"])
+            if seg["kind"] == "entity":
+                cnns.append(SlotCNN(offset, seg["slots"], width, channels))
+            else:
+                vector += range(offset, offset + seg["slots"] * width)
+            offset += seg["slots"] * width
+        if offset != spec["obs"]:
+            raise ValueError(f"segments cover {offset} features, the observation has {spec['obs']}")
+        self.slot_cnns = nn.ModuleList(cnns)
+        self.register_buffer("vector_index", torch.tensor(vector, dtype=torch.long))
+        self.mlp = nn.Sequential(nn.Linear(len(vector), vector_hidden), nn.ReLU(),
+                                 nn.Linear(vector_hidden, vector_hidden), nn.ReLU(),
+                                 nn.Linear(vector_hidden, vector_hidden), nn.ReLU())
+        self.out_features = sum(c.slots * channels for c in cnns) + vector_hidden
+
+    def forward(self, obs: Tensor) -> Tensor:
+        parts: list[Tensor] = []
+        for cnn in self.slot_cnns:
+            parts.append(cnn(obs))
+        parts.append(self.mlp(obs.index_select(1, self.vector_index)))
+        return torch.cat(parts, 1)
+
+
+class Actor(nn.Module):
+    """The training form of a level's policy (see the module docstring)."""
+
+    def __init__(self, spec: dict, hidden: int = 256, layers: int = 2, fc: tuple[int, int] = (128, 64),
+                 channels: int = 32, vector_hidden: int = 64):
+        super().__init__()
+        self.spec = spec
+        self.config = {"hidden": hidden, "layers": layers, "fc": list(fc), "channels": channels,
+                       "vector_hidden": vector_hidden}
+        self.hidden, self.layers = hidden, layers
+        self.encoder = Encoder(spec, channels, vector_hidden)
+        self.lstm = nn.LSTM(self.encoder.out_features, hidden, layers, batch_first=True)
+        self.fc = nn.Sequential(nn.Linear(hidden, fc[0]), nn.ReLU(), nn.Linear(fc[0], fc[1]), nn.ReLU())
+        self.head = nn.Linear(fc[1], spec["outputs"])
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        """MAPPO's initialisation: orthogonal weights (gain sqrt 2 before ReLUs, 0.01 for the heads,
+        so a fresh policy is near uniform and its choices still depend on what it observes), zero
+        biases; the LSTM keeps PyTorch's."""
+        for module in [*self.encoder.modules(), *self.fc.modules()]:
+            if isinstance(module, nn.Linear):
+                nn.init.orthogonal_(module.weight, gain=2 ** 0.5)
+                nn.init.zeros_(module.bias)
+        nn.init.orthogonal_(self.head.weight, gain=0.01)
+        nn.init.zeros_(self.head.bias)
+
+    def initial_state(self, batch: int) -> tuple[Tensor, Tensor]:
+        z = torch.zeros(batch, self.layers, self.hidden)
+        return z, z.clone()
+
+    def forward(self, obs: Tensor, mask: Tensor, state: tuple[Tensor, Tensor]):
+        """One step: obs (B, D), mask (B, A) bool -> logits (B, A), new state."""
+        logits, state = self.forward_sequence(obs[:, None], mask[:, None], state)
+        return logits[:, 0], state
+
+    def forward_sequence(self, obs: Tensor, mask: Tensor, state: tuple[Tensor, Tensor]):
+        """T steps: obs (B, T, D), mask (B, T, A) -> logits (B, T, A), the state after the last."""
+        b, t, d = obs.shape
+        z = self.encoder(obs.reshape(b * t, d)).reshape(b, t, -1)
+        h, c = state
+        y, (h, c) = self.lstm(z, (h.transpose(0, 1).contiguous(), c.transpose(0, 1).contiguous()))
+        logits = self.head(self.fc(y)).masked_fill(~mask, MASKED)
+        return logits, (h.transpose(0, 1), c.transpose(0, 1))
+
+    def step_form(self) -> StepActor:
+        return StepActor(self)
+
+
+class StepActor(nn.Module):
+    """The deployment form: the Actor's weights with its LSTM as a stack of LSTMCells."""
+
+    def __init__(self, actor: Actor):
+        super().__init__()
+        self.hidden, self.layers = actor.hidden, actor.layers
+        self.masked = MASKED
+        self.encoder = copy.deepcopy(actor.encoder)
+        self.fc = copy.deepcopy(actor.fc)
+        self.head = copy.deepcopy(actor.head)
+        cells = []
+        for k in range(actor.layers):
+            cell = nn.LSTMCell(actor.lstm.input_size if k == 0 else actor.hidden, actor.hidden)
+            with torch.no_grad():
+                for name in ("weight_ih", "weight_hh", "bias_ih", "bias_hh"):
+                    getattr(cell, name).copy_(getattr(actor.lstm, f"{name}_l{k}"))
+            cells.append(cell)
+        self.cells = nn.ModuleList(cells)
+
+    @torch.jit.export
+    def initial_state(self, batch: int) -> tuple[Tensor, Tensor]:
+        z = torch.zeros(batch, self.layers, self.hidden)
+        return z, z.clone()
+
+    def forward(self, obs: Tensor, mask: Tensor, state: tuple[Tensor, Tensor]) -> tuple[Tensor, tuple[Tensor, Tensor]]:
+        h, c = state
+        x = self.encoder(obs)
+        hs: list[Tensor] = []
+        cs: list[Tensor] = []
+        k = 0
+        for cell in self.cells:
+            hk, ck = cell(x, (h[:, k], c[:, k]))
+            hs.append(hk)
+            cs.append(ck)
+            x = hk
+            k += 1
+        logits = self.head(self.fc(x)).masked_fill(~mask, self.masked)
+        return logits, (torch.stack(hs, 1), torch.stack(cs, 1))
+
+
+class Critic(nn.Module):
+    """A level's value function on the centralised input (hierarchy/centralised.py::critic_input):
+    FC 512 -> 2-layer LSTM(512) -> FC 256/128/64 -> 1. State (h, c), each (B, layers, hidden)."""
+
+    def __init__(self, inputs: int, hidden: int = 512, layers: int = 2, fc: tuple[int, int, int] = (256, 128, 64)):
+        super().__init__()
+        self.hidden, self.layers = hidden, layers
+        self.encoder = nn.Sequential(nn.Linear(inputs, hidden), nn.ReLU())
+        self.lstm = nn.LSTM(hidden, hidden, layers, batch_first=True)
+        self.fc = nn.Sequential(nn.Linear(hidden, fc[0]), nn.ReLU(), nn.Linear(fc[0], fc[1]), nn.ReLU(),
+                                nn.Linear(fc[1], fc[2]), nn.ReLU(), nn.Linear(fc[2], 1))
+
+    def initial_state(self, batch: int) -> tuple[Tensor, Tensor]:
+        z = torch.zeros(batch, self.layers, self.hidden)
+        return z, z.clone()
+
+    def forward(self, x: Tensor, state: tuple[Tensor, Tensor]):
+        """x (B, T, inputs) -> values (B, T), the state after the last step."""
+        h, c = state
+        y, (h, c) = self.lstm(self.encoder(x), (h.transpose(0, 1).contiguous(), c.transpose(0, 1).contiguous()))
+        return self.fc(y)[..., 0], (h.transpose(0, 1), c.transpose(0, 1))
+
+
+def export_actor(actor: Actor, path) -> torch.jit.ScriptModule:
+    """Script the actor's deployment form and save it (`torch.jit.load(path)` alone loads it)."""
+    module = torch.jit.script(actor.step_form().eval())
+    torch.jit.save(module, str(path))
+    return module

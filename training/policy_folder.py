@@ -1,0 +1,132 @@
+"""A policy folder: one TorchScript file per level (or per agent) and `policy.json`, its metadata.
+
+    policies/hmappo/
+        policy.json        format, obs_spec_hash, capacities, per level: actors, files, heads, state
+        cca.pt  ba.pt  ua.pt            shared actors: one file per level
+        ba_0.pt ba_1.pt ...             or independent actors: one file per agent
+
+`policy.json`:
+
+    {"format": "firefight-policy/1",
+     "obs_spec_hash": "2d8e4fd4ad66f42b",          # hierarchy/obs_spec.py, of the build that exported it
+     "suite": "static",                            # whose capacities
+     "capacities": {...}, "obs_spec": {...},
+     "levels": {"ua": {"actors": "shared", "file": "ua.pt",          # or "per_agent", "files": [...]
+                       "obs": 29, "outputs": 10, "heads": [["macro", 5], ["source", 5]],
+                       "state": {"layers": 2, "hidden": 256}}, ...},
+     "network": {...}, "config": {...}, "commit": "...", "validation": null}
+
+Each file holds a scripted module with the runner's policy interface (`hierarchy/runner.py`):
+`logits, state = module(obs (B, D) float32, mask (B, A) bool, state)`, state `(h, c)` each
+`(B, layers, hidden)`, and `module.initial_state(B)`; `torch.jit.load` alone loads it.
+`load_policy_folder(dir, levels, suite)` refuses a folder whose `obs_spec_hash` is not this
+build's, naming both. `TorchScriptPolicy` adapts a module to numpy in, numpy logits out; every
+agent holds its own loaded module, at batch 1, on the one torch thread `use_one_thread` sets
+(batched calls differ in the last bits and can flip an argmax).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hierarchy.obs_spec import obs_spec_hash
+
+FORMAT = "firefight-policy/1"
+METADATA = "policy.json"
+LEVELS = ("cca", "ba", "ua")
+
+
+class PolicyFolderError(ValueError):
+    """A policy folder that cannot be used here; the message names the folder and what is wrong."""
+
+
+def use_one_thread() -> None:
+    """One torch thread per process (a node; or the in-process runner, as a node runs)."""
+    torch.set_num_threads(1)
+    try:
+        torch.set_num_interop_threads(1)
+    except RuntimeError:  # already set, or inter-op work has started: it stays as it is
+        pass
+
+
+class TorchScriptPolicy:
+    """One agent's policy from a TorchScript file: numpy observation and mask in, numpy logits out,
+    the recurrent state (torch tensors) carried by the caller."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.module = torch.jit.load(str(self.path))
+        self.module.eval()
+
+    def initial_state(self, n: int):
+        return self.module.initial_state(n)
+
+    def __call__(self, obs: np.ndarray, mask: np.ndarray, state):
+        with torch.inference_mode():
+            logits, state = self.module(torch.from_numpy(np.ascontiguousarray(obs, np.float32)),
+                                        torch.from_numpy(np.ascontiguousarray(mask, np.bool_)), state)
+        return logits.numpy(), state
+
+
+class PolicyFolder:
+    def __init__(self, path, meta: dict):
+        self.path = Path(path)
+        self.meta = meta
+
+    def file_for(self, level: str, agent: int) -> Path:
+        entry = self.meta["levels"][level]
+        if entry["actors"] == "shared":
+            return self.path / entry["file"]
+        files = entry["files"]
+        if not 0 <= agent < len(files):
+            raise PolicyFolderError(f"{self.path}: level {level!r} has {len(files)} per-agent actors, "
+                                    f"no file for agent {agent}")
+        return self.path / files[agent]
+
+    def policy(self, level: str, agent: int) -> TorchScriptPolicy:
+        """A freshly loaded module for one agent (its own, as each node loads its own)."""
+        return TorchScriptPolicy(self.file_for(level, agent))
+
+
+def read_metadata(path) -> dict:
+    path = Path(path)
+    meta_path = path / METADATA
+    try:
+        meta = json.loads(meta_path.read_text())
+    except FileNotFoundError:
+        raise PolicyFolderError(f"{path}: not a policy folder (no {METADATA}); write one with "
+                                f"`python training/export.py --random --out {path}`") from None
+    except json.JSONDecodeError as e:
+        raise PolicyFolderError(f"{meta_path}: not valid JSON ({e})") from None
+    if meta.get("format") != FORMAT:
+        raise PolicyFolderError(f"{meta_path}: field `format` is {meta.get('format')!r}, this build reads {FORMAT!r}")
+    return meta
+
+
+def load_policy_folder(path, levels, suite: str) -> PolicyFolder:
+    """Read and check a policy folder for `suite`'s observation spec; every file it names must exist."""
+    path = Path(path)
+    meta = read_metadata(path)
+    want = obs_spec_hash(levels, suite)
+    got = meta.get("obs_spec_hash")
+    if got != want:
+        raise PolicyFolderError(
+            f"{path}: policy exported for observation spec obs_spec_hash {got}, this build's observation spec "
+            f"for suite {suite!r} is obs_spec_hash {want}; re-export the policy, or run the build it was "
+            f"trained with")
+    for level in LEVELS:
+        entry = meta.get("levels", {}).get(level)
+        if entry is None:
+            raise PolicyFolderError(f"{path / METADATA}: field `levels.{level}` is missing")
+        if entry.get("actors") not in ("shared", "per_agent"):
+            raise PolicyFolderError(f"{path / METADATA}: field `levels.{level}.actors` is {entry.get('actors')!r}, "
+                                    f"expected 'shared' or 'per_agent'")
+        files = [entry["file"]] if entry["actors"] == "shared" else entry["files"]
+        for f in files:
+            if not (path / f).is_file():
+                raise PolicyFolderError(f"{path}: `levels.{level}` names {f}, which is not there")
+    return PolicyFolder(path, meta)
