@@ -1,5 +1,5 @@
 # firefight: build and run targets.
-#   make demo   - install into .venv (once) and run the static demo, writing out/
+#   make demo   - install into .venv (once) and run the static demo on the ROS 2 node graph, writing out/
 #   make test   - install into .venv (once) and run the test suite
 #   make bench  - run the simulator benchmark
 #   make clean  - remove .venv, out/ and the numba cache
@@ -16,13 +16,16 @@ export NUMBA_CACHE_DIR
 # Re-install whenever the dependencies change; every version is pinned in constraints.txt.
 $(VENV)/.installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/pip install -c constraints.txt -e '.[test,bench]'
+	$(VENV)/bin/pip install -c constraints.txt -e '.[test,bench,ros,torch]'
 	touch $@
+
+# The graph: 1 simulator + 1 command centre + 3 base + 10 UAV nodes, one process each, in lockstep.
+# The trained policy under policies/hmappo/ once one is committed; the scripted hierarchy until then.
+DEMO_POLICY := $(if $(wildcard policies/hmappo/policy.json),--policy policies/hmappo,)
 
 demo: $(VENV)/.installed
 	mkdir -p out
-	$(VENV)/bin/firefight sim --suite static --seed 0 --method scripted \
-		--render out/demo_map.png --json out/demo_metrics.json
+	$(VENV)/bin/python ros2_ws/launch.py --suite static --seed 0 $(DEMO_POLICY) --json out/demo_metrics.json
 
 test: $(VENV)/.installed
 	$(VENV)/bin/python -m pytest

@@ -157,6 +157,17 @@ def cmd_spaces(args) -> int:
     return 0
 
 
+def cmd_echo(args) -> int:
+    from firefight_ros.tools import echo
+    fields = [f.strip() for f in (args.field or "").split(",") if f.strip()]
+    return echo(args.topic, once=args.once, fields=fields, domain_id=args.domain_id, timeout_s=args.timeout)
+
+
+def cmd_topics(args) -> int:
+    from firefight_ros.tools import topics
+    return topics(domain_id=args.domain_id, wait_s=args.wait, as_json=args.json)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="firefight", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -196,6 +207,18 @@ def main(argv: list[str] | None = None) -> int:
                    help="apply that suite's capacity block (e.g. scale-large)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_spaces)
+    p = sub.add_parser("echo", help="print a graph topic's messages as JSON (like `ros2 topic echo`)")
+    p.add_argument("topic", help="e.g. /firefight/cca/assignment, /firefight/uav_3/task (see `firefight topics`)")
+    p.add_argument("--once", action="store_true", help="print one message and exit")
+    p.add_argument("--field", metavar="F[,F2]", help="only these fields, dotted paths (uav_x.3)")
+    p.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID)")
+    p.add_argument("--timeout", type=float, metavar="S", help="stop after S seconds")
+    p.set_defaults(func=cmd_echo)
+    p = sub.add_parser("topics", help="the running graph's topics with their publishers and subscribers")
+    p.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID)")
+    p.add_argument("--wait", type=float, default=3.0, metavar="S", help="seconds of discovery first (default 3)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_topics)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

@@ -3,7 +3,9 @@
 A stream is one sender on one topic (DDS keeps a writer's order, not the order across writers).
 A message whose (boot_id, seq) is not above the last one taken from its stream is a duplicate or
 stale and is refused; a sender that restarts takes a larger boot id (its start time), so its first
-messages, numbered from 1 again, are not taken for old ones.
+messages, numbered from 1 again, are not taken for old ones. A receiver `take`s a message's stamp
+only once it has accepted the message, so a message it refuses (out of range, another episode)
+cannot move its stream on.
 """
 
 from __future__ import annotations
@@ -21,16 +23,18 @@ class StreamOrder:
         self.last: dict[tuple, tuple[int, int]] = {}
 
     def check(self, msg: Envelope) -> str | None:
-        """None if `msg` is the next of its stream (and remember it), else why it is refused."""
-        key = stream_of(msg)
+        """None if `msg` comes after the last message taken from its stream, else why it is refused."""
         stamp = (msg.boot_id, msg.seq)
-        last = self.last.get(key)
+        last = self.last.get(stream_of(msg))
         if last is not None and stamp <= last:
             what = "a duplicate" if stamp == last else ("from an earlier boot" if stamp[0] < last[0] else "stale")
             return (f"{msg.SCHEMA} from {msg.sender} (boot_id {msg.boot_id}, seq {msg.seq}) is {what}: "
                     f"already took boot_id {last[0]}, seq {last[1]}")
-        self.last[key] = stamp
         return None
+
+    def take(self, msg: Envelope) -> None:
+        """Remember an accepted message as its stream's latest."""
+        self.last[stream_of(msg)] = (msg.boot_id, msg.seq)
 
     def forget(self) -> None:
         self.last.clear()

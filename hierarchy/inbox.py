@@ -18,7 +18,7 @@ An agent that joins mid-episode (a restarted node: the first world state it hear
 first waits for the latched inputs of its upstream peers: a UAV its base's last task; a base the
 CCA's last assignment and its UAVs' latest status, from which it takes their tasks back
 (`BaseAgent.restore`); the CCA every base's latest summary. It stops waiting for a peer that stays
-silent once a second world state has arrived (the simulator moved on without it). Its recurrent
+silent once PATIENCE newer world states have arrived (the simulator moved on without it). Its recurrent
 state starts afresh. Such an agent cannot know whether the step before it joined had an event, so
 for that one step it takes it had none.
 
@@ -38,6 +38,9 @@ from firefight_msgs_json.ordering import StreamOrder
 from hierarchy.agent import Agent, ba_decides, cca_decides
 
 HELD_MAX = 256  # messages kept for an episode whose layout has not arrived (a late joiner's burst)
+# A joining agent waits for its peers' latched messages while this many newer world states arrive
+# (the simulator stepping on without it); DDS may take a few seconds to match a late joiner.
+PATIENCE = 3
 
 
 @dataclass
@@ -88,11 +91,15 @@ class AgentInbox:
         self._decide_if_ready(result)
         return result
 
-    def _take(self, msg, result: Result) -> None:
+    def _in_order(self, msg, result: Result) -> bool:
         why = self.order.check(msg)
         if why:
             self.refused += 1
             result.notes.append(("warn", f"{self.agent.name}: dropped {why}"))
+        return why is None
+
+    def _take(self, msg, result: Result) -> None:
+        if not self._in_order(msg, result):
             return
         if isinstance(msg, EpisodeLayout):
             self._start(msg, result)
@@ -111,17 +118,22 @@ class AgentInbox:
             self.refused += 1
             result.notes.append(("warn", f"{self.agent.name}: refused layout {layout.episode_id!r}: {e}"))
             return
+        self.order.take(layout)
         self.episode = layout.episode_id
         self._new_episode()
         result.notes.append(("info", f"{self.agent.name}: episode {layout.episode_id} (seed {layout.seed})"))
         held = [m for m in self.held if m.episode_id == layout.episode_id]
         self.held = []
-        held.sort(key=lambda m: (not isinstance(m, WorldState), m.step))  # world states first, in step order
-        for m in held:
+        worlds = [m for m in held if isinstance(m, WorldState)]
+        latest = max(worlds, key=lambda m: m.step, default=None)  # older ones are history: none is decided on
+        for m in ([latest] if latest else []) + sorted((m for m in held if not isinstance(m, WorldState)),
+                                                        key=lambda m: m.step):
             self._apply(m, result)
 
     def _apply(self, msg, result: Result) -> None:
         a = self.agent
+        if not self._in_order(msg, result):  # again: two copies may have been held
+            return
         if isinstance(msg, WorldState):
             if msg.step <= a.t:
                 self.refused += 1
@@ -132,6 +144,7 @@ class AgentInbox:
                 result.notes.append(("warn", f"{a.name}: world states of steps {a.t + 1}..{msg.step - 1} never "
                                              f"arrived; taking step {msg.step - 1} as event-free"))
         elif isinstance(msg, Event):  # agents read E_t from the world state; kept for the logs
+            self.order.take(msg)
             result.notes.append(("debug", f"{a.name}: event at step {msg.step}: {', '.join(msg.causes)}"))
             return
         try:
@@ -142,6 +155,7 @@ class AgentInbox:
             self.refused += 1
             result.notes.append(("warn", f"{a.name}: refused {msg.SCHEMA} from {msg.sender}: {e}"))
             return
+        self.order.take(msg)
         if isinstance(msg, WorldState):
             self._world(msg)
         elif isinstance(msg, CcaAssignment):
@@ -173,8 +187,8 @@ class AgentInbox:
         if self.episode is None or a.t < 0 or self.done or self.decided_step >= a.t:
             return False
         iv = a.levels.intervals
-        patient = self.joining and self.worlds_since_join == 0  # still waiting for latched inputs
-        gave_up = self.joining and self.worlds_since_join > 0
+        patient = self.joining and self.worlds_since_join < PATIENCE  # still waiting for latched inputs
+        gave_up = self.joining and self.worlds_since_join >= PATIENCE
         if a.level == "ua":
             if ba_decides(iv, a.t, a.event, a.event_before) and self.task_step < a.t:
                 return False

@@ -81,8 +81,8 @@ def torchscript(folder, levels, scenario, greedy: bool = True) -> HierarchyMetho
     seeded generator when not greedy. Refuses a folder exported for another observation spec
     (PolicyFolderError naming both hashes)."""
     from training.policy_folder import load_policy_folder, use_one_thread
-    use_one_thread()
     folder = load_policy_folder(folder, levels, scenario.name)
+    use_one_thread()
     policies = {"cca": [folder.policy("cca", 0)],
                 "ba": [folder.policy("ba", j) for j in range(scenario.n_bases)],
                 "ua": [folder.policy("ua", i) for i in range(scenario.n_uavs)]}
@@ -98,8 +98,9 @@ def agent_policy(spec: str, level: str, agent: int, levels, scenario, sample: bo
     if spec == "random":
         return RandomPolicy(), False
     from training.policy_folder import load_policy_folder, use_one_thread
+    folder = load_policy_folder(spec, levels, scenario.name)
     use_one_thread()
-    return load_policy_folder(spec, levels, scenario.name).policy(level, agent), not sample
+    return folder.policy(level, agent), not sample
 
 
 # transport fields: differ between runs and processes without the episode differing (docs/spaces.md)

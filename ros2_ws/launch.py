@@ -105,10 +105,6 @@ def main(argv=None) -> int:
     p.add_argument("--timeout", type=float, default=None, metavar="S", help="give up after S wall seconds")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
-    if args.policy not in ("scripted", "random") and not (Path(args.policy) / "policy.json").is_file():
-        print(f"launch.py: --policy {args.policy}: not a policy folder (no policy.json); "
-              f"write one with python training/export.py --random --out {args.policy}", file=sys.stderr)
-        return 2
     try:
         graph = Graph(GraphConfig(suite=args.suite, scenario_file=args.scenario, seed=args.seed, policy=args.policy,
                                   sample=args.sample, composed=args.composed, mode=args.mode,
@@ -119,6 +115,14 @@ def main(argv=None) -> int:
     except (GraphError, ScenarioError) as e:
         print(f"launch.py: {e}", file=sys.stderr)
         return 2
+    if args.policy not in ("scripted", "random"):  # refuse a folder for another spec before any node starts
+        from hierarchy.config import load_levels
+        from training.policy_folder import PolicyFolderError, load_policy_folder
+        try:
+            load_policy_folder(args.policy, load_levels(), graph.scenario.name)
+        except PolicyFolderError as e:
+            print(f"launch.py: --policy {e}", file=sys.stderr)
+            return 2
     interrupted = []
     signal.signal(signal.SIGINT, lambda *_: interrupted.append(True))
     signal.signal(signal.SIGTERM, lambda *_: interrupted.append(True))

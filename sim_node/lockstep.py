@@ -61,12 +61,15 @@ class Lockstep:
         self.valid: set[int] = set()
         self.timeouts: list[tuple[int, list[int]]] = []   # (step, UAVs whose command was missing)
         self.latency_s: list[float] = []                  # per complete tick: world published -> all commands
-        self.started_at = self.published_at = now
+        self.started_at = self.published_at = self.completed_at = now
+        self.turnaround_s: list[float] = []               # per complete tick: all commands -> next world published
         self.ended_at = None
         self.running = True
         return out
 
     def published(self, now: float) -> None:
+        if self.completed_at > self.published_at:
+            self.turnaround_s.append(now - self.completed_at)
         self.published_at = now
 
     def _fits(self, msg: UavCommand) -> bool:
@@ -74,15 +77,19 @@ class Lockstep:
         return (msg.episode_id == self.host.layout.episode_id and msg.step == self.t
                 and 0 <= msg.uav < self.host.sim.n_uav and msg.uav not in self.valid)
 
-    def hear(self, msg: UavCommand, now: float) -> None:
-        """A command, whatever its step: the host refuses and counts one that does not fit."""
+    def hear(self, msg: UavCommand, now: float) -> bool:
+        """A command, whatever its step (the host refuses and counts one that does not fit); True if
+        it is one of this step's."""
         if not self.running:
-            return
+            return False
         self.pending.append(msg)
-        if self._fits(msg):
-            self.valid.add(msg.uav)
-            if self.complete:
-                self.latency_s.append(now - self.published_at)
+        if not self._fits(msg):
+            return False
+        self.valid.add(msg.uav)
+        if self.complete:
+            self.latency_s.append(now - self.published_at)
+            self.completed_at = now
+        return True
 
     @property
     def complete(self) -> bool:
@@ -130,5 +137,7 @@ class Lockstep:
             "ticks": len(self.latency_s),
             "tick_latency_ms_median": float(np.median(lat)) if lat.size else None,
             "tick_latency_ms_p99": float(np.percentile(lat, 99)) if lat.size else None,
+            "tick_latency_ms_mean": float(lat.mean()) if lat.size else None,
+            "step_turnaround_ms_mean": float(np.mean(self.turnaround_s) * 1000) if self.turnaround_s else None,
             "episode_wall_s": (self.ended_at - self.started_at) if self.ended_at is not None else None,
         }

@@ -147,6 +147,7 @@ class SimNode(Node):
 
     def start(self, waited: float) -> None:
         self.startup_s = waited
+        self.started_unix = time.time()
         out = self.lock.start(self.seed, time.monotonic())
         if self.trace is not None:
             self.trace.start(out)
@@ -166,6 +167,12 @@ class SimNode(Node):
 
     def on_command(self, msg: String) -> None:
         try:
+            self.take_command(msg)
+        except Exception as e:  # a fault of ours, not bad input: keep the node and the episode
+            self.get_logger().error(f"sim: could not take a command: {type(e).__name__}: {e}")
+
+    def take_command(self, msg: String) -> None:
+        try:
             cmd = decode(msg.data, UavCommand)
         except MessageError as e:
             self.malformed += 1
@@ -178,7 +185,8 @@ class SimNode(Node):
             return
         if self.trace is not None:
             self.trace.heard(cmd)
-        self.lock.hear(cmd, time.monotonic())
+        if self.lock.hear(cmd, time.monotonic()):
+            self.order.take(cmd)
         if self.lock.mode == "lockstep" and self.lock.due(time.monotonic()):
             self.advance()
 
@@ -187,6 +195,8 @@ class SimNode(Node):
             self.trace.heard(decode(msg.data, kind))
         except MessageError as e:
             self.get_logger().warning(f"sim: the recorder dropped a message: {e}")
+        except Exception as e:
+            self.get_logger().error(f"sim: the recorder could not take a message: {type(e).__name__}: {e}")
 
     def on_step_timer(self) -> None:
         if self.lock.running and (self.lock.mode == "realtime" or self.lock.due(time.monotonic())):
@@ -223,7 +233,7 @@ class SimNode(Node):
     def report(self) -> None:
         metrics = self.lock.metrics(self.method)
         graph = self.lock.stats()
-        graph.update(startup_s=self.startup_s, malformed_commands=self.malformed,
+        graph.update(sim_wait_s=self.startup_s, episode_started_unix=self.started_unix, malformed_commands=self.malformed,
                      peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
         if self.trace is not None:
             graph["trace_messages_missing"] = self.trace.missing()

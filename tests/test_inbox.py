@@ -91,16 +91,23 @@ def test_stream_order_takes_a_restarted_sender_and_refuses_an_old_one():
     m = lambda boot, seq: UavStatus(schema=UavStatus.SCHEMA, sender="uav_1", boot_id=boot, seq=seq, step=0,
                                     episode_id="e", uav=1, base=0, status=0, fuel_kg=1.0, water_kg=0.0,
                                     hotspot=-1, drops_at_tasking=0)
-    assert order.check(m(100, 7)) is None
-    assert "a duplicate" in order.check(m(100, 7))
-    assert "stale" in order.check(m(100, 3))
-    assert order.check(m(200, 1)) is None          # restarted: a larger boot id, seq from 1 again
-    assert "earlier boot" in order.check(m(100, 8))
+
+    def take(msg):
+        why = order.check(msg)
+        if why is None:
+            order.take(msg)
+        return why
+    assert take(m(100, 7)) is None
+    assert "a duplicate" in take(m(100, 7))
+    assert "stale" in take(m(100, 3))
+    assert order.check(m(10**18, 1)) is None       # not taken (say the receiver refused it) ...
+    assert take(m(200, 1)) is None                 # ... so it moved nothing: a restart, seq from 1 again
+    assert "earlier boot" in take(m(100, 8))
     task = BaTask(schema=BaTask.SCHEMA, sender="ba_0", boot_id=1, seq=5, step=0, episode_id="e", base=0, uav=2,
                   hotspot=1, drops_at_tasking=0)
     other = BaTask(schema=BaTask.SCHEMA, sender="ba_0", boot_id=1, seq=4, step=0, episode_id="e", base=0, uav=3,
                    hotspot=1, drops_at_tasking=0)
-    assert order.check(task) is None and order.check(other) is None  # one stream per UAV's task topic
+    assert take(task) is None and take(other) is None  # one stream per UAV's task topic
 
 
 def test_messages_before_the_layout_are_held_until_it_arrives():

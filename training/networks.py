@@ -37,11 +37,14 @@ Critic, one per level, shared by its agents: input -> FC 512 -> 2-layer LSTM(512
 from __future__ import annotations
 
 import copy
+import warnings
 
 import torch
 from torch import Tensor, nn
 
 MASKED = -1e9  # the logit of an action the mask rules out
+# torch 2.13 marks torch.jit deprecated in favour of torch.export; TorchScript stays the exported format
+warnings.filterwarnings("ignore", message=r"`torch\.jit\.(load|save|script)` is deprecated", category=DeprecationWarning)
 
 
 class SlotCNN(nn.Module):

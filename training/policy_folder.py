@@ -20,7 +20,7 @@ Each file holds a scripted module with the runner's policy interface (`hierarchy
 `logits, state = module(obs (B, D) float32, mask (B, A) bool, state)`, state `(h, c)` each
 `(B, layers, hidden)`, and `module.initial_state(B)`; `torch.jit.load` alone loads it.
 `load_policy_folder(dir, levels, suite)` refuses a folder whose `obs_spec_hash` is not this
-build's, naming both. `TorchScriptPolicy` adapts a module to numpy in, numpy logits out; every
+build's, naming both (before torch is imported, so a refusal is quick). `TorchScriptPolicy` adapts a module to numpy in, numpy logits out; every
 agent holds its own loaded module, at batch 1, on the one torch thread `use_one_thread` sets
 (batched calls differ in the last bits and can flip an argmax).
 """
@@ -28,16 +28,19 @@ agent holds its own loaded module, at batch 1, on the one torch thread `use_one_
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from hierarchy.obs_spec import obs_spec_hash
 
 FORMAT = "firefight-policy/1"
 METADATA = "policy.json"
 LEVELS = ("cca", "ba", "ua")
+# torch 2.13 marks torch.jit deprecated in favour of torch.export; TorchScript is still the format
+# these folders hold (a self-contained file any libtorch loads), so its notice is not repeated per load
+warnings.filterwarnings("ignore", message=r"`torch\.jit\.(load|save|script)` is deprecated", category=DeprecationWarning)
 
 
 class PolicyFolderError(ValueError):
@@ -46,6 +49,7 @@ class PolicyFolderError(ValueError):
 
 def use_one_thread() -> None:
     """One torch thread per process (a node; or the in-process runner, as a node runs)."""
+    import torch
     torch.set_num_threads(1)
     try:
         torch.set_num_interop_threads(1)
@@ -58,6 +62,8 @@ class TorchScriptPolicy:
     the recurrent state (torch tensors) carried by the caller."""
 
     def __init__(self, path: Path):
+        import torch
+        self.torch = torch
         self.path = Path(path)
         self.module = torch.jit.load(str(self.path))
         self.module.eval()
@@ -66,6 +72,7 @@ class TorchScriptPolicy:
         return self.module.initial_state(n)
 
     def __call__(self, obs: np.ndarray, mask: np.ndarray, state):
+        torch = self.torch
         with torch.inference_mode():
             logits, state = self.module(torch.from_numpy(np.ascontiguousarray(obs, np.float32)),
                                         torch.from_numpy(np.ascontiguousarray(mask, np.bool_)), state)

@@ -77,15 +77,24 @@ class AgentNode(Node):
         raise NotImplementedError
 
     def on_message(self, kind, msg: String) -> None:
-        log = self.get_logger()
         try:
             result = self.inbox.offer(msg.data, kind)
+            for m in result.published:
+                self.out[self.topics.topic_of(m)].publish(String(data=encode(m).decode()))
+            log_notes(self.get_logger(), result.notes)
+            if result.published and self.debug:
+                self.get_logger().debug(result.explanation)
         except Exception as e:  # a fault of ours, not bad input: keep the node and its state
-            log.error(f"{self.agent.name}: could not take a {kind.SCHEMA} message: {type(e).__name__}: {e}")
-            return
-        for severity, text in result.notes:
-            {"warn": log.warning, "info": log.info}.get(severity, log.debug)(text)
-        for m in result.published:
-            self.out[self.topics.topic_of(m)].publish(String(data=encode(m).decode()))
-        if result.published and self.debug:
-            log.debug(result.explanation)
+            self.get_logger().error(f"{self.agent.name}: could not take a {kind.SCHEMA} message: "
+                                    f"{type(e).__name__}: {e}")
+
+
+def log_notes(log, notes) -> None:
+    """The inbox's notes at their severity (rclpy wants one severity per logging call site)."""
+    for severity, text in notes:
+        if severity == "warn":
+            log.warning(text)
+        elif severity == "info":
+            log.info(text)
+        else:
+            log.debug(text)

@@ -163,8 +163,24 @@ class Graph:
         self.procs[name] = proc
         return proc
 
+    def warm_kernels(self) -> float:
+        """Compile (or load from NUMBA_CACHE_DIR) the simulator's and the agents' kernels here, once,
+        before 15 processes would each compile them at the same time on a fresh machine. Seconds."""
+        t0 = time.monotonic()
+        os.environ.setdefault("NUMBA_CACHE_DIR", str(REPO / ".numba_cache"))
+        from hierarchy.env import HierarchicalEnv
+        from hierarchy.runner import scripted
+        env = HierarchicalEnv(self.scenario)
+        env.use(scripted(env.caps).policies, True)
+        env.reset(self.cfg.seed)
+        for level in ("cca", "ba", "ua"):
+            agents = env.agents[level]
+            env.act(level, {t.agent: agents[t.agent].choose(t) for t in env.observe(level)})
+        return time.monotonic() - t0
+
     def start(self) -> None:
-        self.started = time.monotonic()
+        self.warmup_s = self.warm_kernels()
+        self.started_unix = time.time()
         # the simulator last: every agent is already discovering when it starts to wait for them
         for name in sorted(self.processes(), key=lambda n: n == "sim"):
             self.spawn(name)
@@ -213,8 +229,12 @@ class Graph:
             raise GraphError(self._failure([(self.driver(), driver.returncode)]))
         import json
         result = json.loads(self.result_file.read_text())
-        result["graph"].update(processes=len(self.procs), composed=self.cfg.composed, domain_id=self.domain_id,
-                               rss_mb=self.rss)
+        g = result["graph"]
+        # start-up: the first process spawned -> the simulator saw every node matched and began
+        g.update(startup_s=g.pop("episode_started_unix") - self.started_unix, warmup_s=self.warmup_s,
+                 processes=len(self.procs),
+                 composed=self.cfg.composed, domain_id=self.domain_id, rss_mb=self.rss,
+                 rss_mb_total=sum(self.rss.values()))
         return result
 
     def rss_mb(self) -> dict[str, float]:
