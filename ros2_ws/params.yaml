@@ -28,58 +28,58 @@
 
 /firefight/cca:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false
 
 /firefight/ba_0:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false
     base_id: 0
 /firefight/ba_1:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false
     base_id: 1
 /firefight/ba_2:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false
     base_id: 2
 
 /firefight/uav_0:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false
     uav_id: 0
 /firefight/uav_1:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false
     uav_id: 1
 /firefight/uav_2:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false
     uav_id: 2
 /firefight/uav_3:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false
     uav_id: 3
 /firefight/uav_4:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false
     uav_id: 4
 /firefight/uav_5:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false
     uav_id: 5
 /firefight/uav_6:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false
     uav_id: 6
 /firefight/uav_7:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false
     uav_id: 7
 /firefight/uav_8:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false
     uav_id: 8
 /firefight/uav_9:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false
     uav_id: 9

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import time
 
 from builtin_interfaces.msg import Time
@@ -42,6 +41,18 @@ from firefight_ros.run import main_for
 from hierarchy.trace import GraphTrace
 from sim_node.host import SimulatorHost
 from sim_node.lockstep import MODES, Lockstep
+
+
+def peak_rss_mb() -> float:
+    """This process's resident-memory high-water mark (VmHWM; getrusage's ru_maxrss would carry
+    over the launcher's own from before exec)."""
+    try:
+        for line in open("/proc/self/status"):
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return float("nan")
 
 
 class SimNode(Node):
@@ -89,7 +100,7 @@ class SimNode(Node):
                                                          profile(t.qos, reader=True))
                                 for t in self.topics.firefight_topics()
                                 if t.publisher != "sim" and t.message is not UavCommand]
-        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)  # timeouts in wall time, whatever /clock says
         self.finished = Future() if self.exit_when_done else None
         self.failed = False
         self.step_timer = None
@@ -234,7 +245,7 @@ class SimNode(Node):
         metrics = self.lock.metrics(self.method)
         graph = self.lock.stats()
         graph.update(sim_wait_s=self.startup_s, episode_started_unix=self.started_unix, malformed_commands=self.malformed,
-                     peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+                     peak_rss_mb=peak_rss_mb())
         if self.trace is not None:
             graph["trace_messages_missing"] = self.trace.missing()
             self.trace.write(self.trace_file)

@@ -114,3 +114,19 @@ def test_watching_a_running_graph(tmp_path, domain_id, capsys):
     assert by_topic["/firefight/uav_3/task"]["subscribers"] == ["/firefight/uav_3", "/stock_echo"]
     assert by_topic["/firefight/ba_2/summary"]["subscribers"] == ["/firefight/cca"]
     assert result["graph"]["lockstep_timeouts"] == 0
+
+
+def test_real_time_mode_steps_on_the_wall_clock(tmp_path, domain_id):
+    """Real time x 50: one 10 s step every 0.2 s of wall time, with whatever commands are in by
+    then (a late one is a miss, counted; no lockstep timeouts in this mode)."""
+    scenario_file = short_static(tmp_path, minutes=3)
+    result, _ = run_graph(GraphConfig(scenario_file=str(scenario_file), seed=2, composed=True, mode="realtime",
+                                      realtime_factor=50.0, domain_id=domain_id))
+    g, m = result["graph"], result["metrics"]
+    assert g["mode"] == "realtime" and m["steps"] == 18 and g["lockstep_timeouts"] == 0
+    assert 17 * 0.2 * 0.95 <= g["episode_wall_s"] <= 18 * 0.2 + 5.0
+    late_steps = 18 - g["ticks"]  # steps that went ahead without every command: each a miss per late UAV
+    assert late_steps <= g["missed_commands"] <= 10 * late_steps
+    if g["missed_commands"] == 0:  # every command in time: the lockstep episode
+        from sim_node.scenario import load_scenario
+        assert m == make_method("scripted", load_scenario(path=scenario_file)).run(2).metrics
