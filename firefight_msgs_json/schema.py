@@ -1,8 +1,10 @@
 """JSON Schema (draft 2020-12) of every message, for consumers outside Python; generated from the
 msgspec structs of messages.py and committed under firefight_msgs_json/schema/.
 
-    python -m firefight_msgs_json.schema           # rewrite the files
-    python -m firefight_msgs_json.schema --check   # exit 1 if a committed file is stale (tests run this)
+    python -m firefight_msgs_json.schema             # rewrite the files
+    python -m firefight_msgs_json.schema --check     # exit 1 if a committed file is stale (tests run this)
+    python -m firefight_msgs_json.schema --examples  # also write schema/examples/<name>.json: one real
+                                                     # message of each type (dynamic-high seed 0, scripted)
 
 Each file fixes `schema` and `version` as constants. What JSON Schema cannot say and `decode`
 checks too: parallel lists of one message have equal lengths, and NaN/Infinity are refused.
@@ -19,6 +21,7 @@ import msgspec
 from firefight_msgs_json.messages import MESSAGE_TYPES, VERSION
 
 HERE = Path(__file__).resolve().parent / "schema"
+EXAMPLES = HERE / "examples"
 
 
 def file_name(kind) -> str:
@@ -47,6 +50,26 @@ def rendered() -> dict[str, str]:
     return {file_name(k): json.dumps(schema_of(k), indent=2) + "\n" for k in MESSAGE_TYPES}
 
 
+def examples() -> dict[str, dict]:
+    """One message of each type from a real episode: dynamic-high seed 0 (it has events), the scripted
+    hierarchy through the bus, the first of each type from step 5 on."""
+    from hierarchy.env import HierarchicalEnv
+    from hierarchy.runner import scripted
+    from sim_node.scenario import load_scenario
+    env = HierarchicalEnv(load_scenario("dynamic-high"))
+    env.use(scripted(env.caps).policies, True)
+    env.reset(0)
+    found = {"episode_layout": env.host.layout}
+    while len(found) < len(MESSAGE_TYPES) and not env.done:
+        for level in ("cca", "ba", "ua"):
+            agents = env.agents[level]
+            env.act(level, {t.agent: agents[t.agent].choose(t) for t in env.observe(level)})
+        for m in env.finished_log.messages:
+            if m.step >= 5:
+                found.setdefault(m.SCHEMA.split("/")[-1], m)
+    return {name: msgspec.to_builtins(m) for name, m in found.items()}
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     files = rendered()
@@ -62,6 +85,11 @@ def main(argv=None) -> int:
     for name, text in files.items():
         (HERE / name).write_text(text)
     print(f"wrote {len(files)} files to {HERE}")
+    if "--examples" in argv:
+        EXAMPLES.mkdir(exist_ok=True)
+        for name, data in examples().items():
+            (EXAMPLES / f"{name}.json").write_text(json.dumps(data, indent=2) + "\n")
+        print(f"wrote {len(MESSAGE_TYPES)} examples to {EXAMPLES}")
     return 0
 
 

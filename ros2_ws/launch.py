@@ -101,6 +101,7 @@ def main(argv=None) -> int:
                    help="ROS_AUTOMATIC_DISCOVERY_RANGE for every node (default LOCALHOST)")
     p.add_argument("--log-level", default="info", choices=("debug", "info", "warn", "error"),
                    help="the nodes' log level (debug: what each decided and why)")
+    p.add_argument("--use-sim-time", action="store_true", help="the agent nodes run on /clock (logs in sim time)")
     p.add_argument("--run-dir", metavar="DIR", help="keep the params file, logs and result here")
     p.add_argument("--timeout", type=float, default=None, metavar="S", help="give up after S wall seconds")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -111,7 +112,7 @@ def main(argv=None) -> int:
                                   lockstep_timeout_s=args.lockstep_timeout, realtime_factor=args.realtime_factor,
                                   trace_file=args.trace, domain_id=args.domain_id,
                                   discovery_range=args.discovery_range, log_level=args.log_level,
-                                  run_dir=args.run_dir))
+                                  use_sim_time=True if args.use_sim_time else None, run_dir=args.run_dir))
     except (GraphError, ScenarioError) as e:
         print(f"launch.py: {e}", file=sys.stderr)
         return 2

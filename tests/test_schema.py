@@ -7,7 +7,7 @@ import jsonschema
 import pytest
 
 from firefight_msgs_json import MESSAGE_TYPES, encode
-from firefight_msgs_json.schema import HERE, file_name, main
+from firefight_msgs_json.schema import EXAMPLES, HERE, file_name, main
 from hierarchy.env import HierarchicalEnv
 from hierarchy.runner import random_masked
 from sim_node.scenario import load_scenario
@@ -45,3 +45,13 @@ def test_real_messages_validate_and_bad_ones_do_not(kind, messages):
     bad["schema"] = "firefight/other"
     with pytest.raises(jsonschema.ValidationError):
         validator.validate(bad)
+
+
+@pytest.mark.parametrize("kind", MESSAGE_TYPES, ids=lambda k: k.__name__)
+def test_the_committed_examples_validate_and_decode(kind):
+    """schema/examples/ (docs/interfaces.md shows them): real messages, valid for their schema."""
+    from firefight_msgs_json import decode
+    name = kind.SCHEMA.split("/")[-1]
+    example = json.loads((EXAMPLES / f"{name}.json").read_text())
+    jsonschema.Draft202012Validator(json.loads((HERE / file_name(kind)).read_text())).validate(example)
+    assert json.loads(encode(decode(json.dumps(example), kind))) == example

@@ -58,6 +58,7 @@ class GraphConfig:
     domain_id: int | None = None      # None: ROS_DOMAIN_ID if set, else one derived from the process id
     discovery_range: str = "LOCALHOST"
     log_level: str = "info"
+    use_sim_time: bool | None = None  # the agents'; None: ros2_ws/params.yaml's (false)
     run_dir: str | None = None        # None: a temporary folder, removed by `cleanup` unless a node failed
 
 
@@ -113,8 +114,11 @@ class Graph:
                    exit_when_done=True)
         out = {"/**": {"ros__parameters": shared}, f"{NAMESPACE}/sim": {"ros__parameters": sim},
                f"{NAMESPACE}/cca": {"ros__parameters": dict(template[f"{NAMESPACE}/cca"]["ros__parameters"])}}
-        ba = template[f"{NAMESPACE}/ba_0"]["ros__parameters"]
-        ua = template[f"{NAMESPACE}/uav_0"]["ros__parameters"]
+        ba = dict(template[f"{NAMESPACE}/ba_0"]["ros__parameters"])
+        ua = dict(template[f"{NAMESPACE}/uav_0"]["ros__parameters"])
+        if cfg.use_sim_time is not None:
+            for section in (ba, ua, out[f"{NAMESPACE}/cca"]["ros__parameters"]):
+                section["use_sim_time"] = bool(cfg.use_sim_time)
         for j in range(self.scenario.n_bases):
             out[f"{NAMESPACE}/ba_{j}"] = {"ros__parameters": {**ba, "base_id": j}}
         for i in range(self.scenario.n_uavs):
