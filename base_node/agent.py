@@ -1,6 +1,6 @@
 """A base agent (one per base): hears the layout, world states, the CCA's assignments and its
 UAVs' status; decides every 20 s, at an event step and the step after it; publishes each of its
-UAVs' complete task and a summary for the CCA (paper §3.3.1). No ROS here: the node (later) and
+UAVs' complete task and a summary for the CCA (paper §3.3.1). No ROS here: the node (node.py) and
 the in-process bus host this same class."""
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The command-centre agent: hears the layout, world states and the BA summaries, decides every
 60 s and at once on an event, and publishes the complete hotspot -> base assignment (paper §3.3.1).
-No ROS here: the node (later) and the in-process bus host this same class."""
+No ROS here: the node (node.py) and the in-process bus host this same class."""
 
 from __future__ import annotations
 

@@ -8,7 +8,7 @@ layout, the world state and events, and steps from the UavCommand messages it re
 A UAV whose command did not arrive keeps its last command in force (the simulator continues its
 running macro-action), and the miss is counted; so is a command that does not belong to this step
 (wrong episode, step or UAV id, or a second one from the same UAV). The ROS simulator node
-(later) wraps this class and applies the same rule at its lockstep timeout.
+(node.py, with sim_node/lockstep.py) wraps this class and applies the same rule at its lockstep timeout.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """A UAV agent (one per aircraft): hears the layout, world states and its base's task; decides
 every 10 s; publishes its command to the simulator and its status to its base (paper §3.3.1). No
-ROS here: the node (later) and the in-process bus host this same class."""
+ROS here: the node (node.py) and the in-process bus host this same class."""
 
 from __future__ import annotations
 
