@@ -10,7 +10,14 @@ cannot move its stream on.
 
 from __future__ import annotations
 
+import time
+
 from firefight_msgs_json.messages import BaTask, Envelope
+
+
+def new_boot_id() -> int:
+    """A sender's boot id: its start time in microseconds, so a restarted sender's is larger."""
+    return time.time_ns() // 1000
 
 
 def stream_of(msg: Envelope) -> tuple:

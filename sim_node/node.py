@@ -32,9 +32,8 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import String
 
 from firefight_msgs_json import MessageError, UavCommand, decode, encode
-from firefight_msgs_json.ordering import StreamOrder
+from firefight_msgs_json.ordering import StreamOrder, new_boot_id
 from firefight_msgs_json.topics import CLOCK, CLOCK_QOS, TopicMap, command_topic, layout_topic, world_topic
-from firefight_ros.agent_node import boot_id
 from firefight_ros.params import ParameterError, declare, declare_path, declare_world
 from firefight_ros.qos import profile
 from firefight_ros.run import main_for
@@ -82,7 +81,7 @@ class SimNode(Node):
             raise ParameterError(f"parameter seed is {seed!r}: a seed is a non-negative integer")
         if flight_mode not in ("planned", "direct"):
             raise ParameterError(f"parameter flight_mode is {flight_mode!r}: expected planned or direct")
-        self.lock = Lockstep(SimulatorHost(self.scenario, flight_mode, boot_id()), mode, timeout, factor)
+        self.lock = Lockstep(SimulatorHost(self.scenario, flight_mode, new_boot_id()), mode, timeout, factor)
         self.seed = seed
         self.topics = TopicMap(self.scenario)
         self.order = StreamOrder()

@@ -4,8 +4,6 @@ the streams at random. What the ROS nodes add to this is only the DDS plumbing."
 
 from __future__ import annotations
 
-import numpy as np
-
 from base_node.agent import BaseAgent
 from command_center_node.agent import CommandCentreAgent
 from firefight_msgs_json import decode, encode
@@ -104,6 +102,3 @@ def sha(lines):
     import hashlib
     import json
     return hashlib.sha256("".join(json.dumps(line) for line in lines).encode()).hexdigest()
-
-
-__all__ = ["ShuffledGraph", "lines_equal", "np"]

@@ -20,7 +20,6 @@ Its recurrent state and generator live in the agent; a restarted node starts the
 
 from __future__ import annotations
 
-import time
 from functools import partial
 
 from rclpy.logging import LoggingSeverity
@@ -28,16 +27,12 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from firefight_msgs_json import encode
+from firefight_msgs_json.ordering import new_boot_id
 from firefight_msgs_json.topics import TopicMap
 from firefight_ros.params import ParameterError, declare, declare_world
 from firefight_ros.qos import profile
 from hierarchy.inbox import AgentInbox
 from hierarchy.runner import agent_policy
-
-
-def boot_id() -> int:
-    """The sender's start time in microseconds: a restarted node's boot id is larger (firefight_msgs_json/ordering.py)."""
-    return time.time_ns() // 1000
 
 
 class AgentNode(Node):
@@ -55,7 +50,7 @@ class AgentNode(Node):
                                           self.sample)
         except ValueError as e:  # PolicyFolderError: a missing folder, an obs_spec_hash mismatch, ...
             raise ParameterError(f"parameter policy: {e}") from None
-        self.agent = self.make_agent(agent_id, policy, greedy, boot_id())
+        self.agent = self.make_agent(agent_id, policy, greedy, new_boot_id())
         self.inbox = AgentInbox(self.agent)
         self.topics = TopicMap(self.scenario)
         self.out = {t.name: self.create_publisher(String, t.name, profile(t.qos))

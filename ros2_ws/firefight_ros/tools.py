@@ -95,15 +95,17 @@ def echo(topic: str, once: bool = False, fields=(), domain_id=None, timeout_s: f
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     end = None if timeout_s is None else time.monotonic() + timeout_s
+    from rclpy.executors import ExternalShutdownException
     try:
         while not (once and seen) and (end is None or time.monotonic() < end):
             executor.spin_once(timeout_sec=0.1)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C
         pass
     finally:
         executor.shutdown()
         node.destroy_node()
-        rclpy.shutdown(context=context)
+        if context.ok():
+            rclpy.shutdown(context=context)
     if once and not seen:
         print(f"firefight echo: nothing on {topic} within {timeout_s:.0f} s", file=sys.stderr)
         return 1
@@ -117,8 +119,12 @@ def topics(domain_id=None, wait_s: float = 3.0, as_json: bool = False, out=sys.s
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     end = time.monotonic() + wait_s  # discovery takes a few seconds
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.1)
+    from rclpy.executors import ExternalShutdownException
+    try:
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 130
     rows = []
     for name, types in sorted(node.get_topic_names_and_types()):
         if name in ("/rosout", "/parameter_events"):
