@@ -68,7 +68,7 @@ class AgentInbox:
         self.assignment_step = -1
         self.task_step = -1
         self.summary_step: dict[int, int] = {}
-        self.status_heard: set[int] = set()
+        self.statuses: dict[int, UavStatus] = {}  # each UAV's latest, for a base that joins mid-episode
         self.ba_last = -1          # the last step at which the BAs decided, up to the current one
         self.ba_last_before = -1   # ... strictly before the current one
 
@@ -165,7 +165,7 @@ class AgentInbox:
         elif isinstance(msg, BaSummary):
             self.summary_step[msg.base] = max(self.summary_step.get(msg.base, -1), msg.step)
         elif isinstance(msg, UavStatus):
-            self.status_heard.add(msg.uav)
+            self.statuses[msg.uav] = msg
 
     def _world(self, msg: WorldState) -> None:
         a, iv = self.agent, self.agent.levels.intervals
@@ -174,6 +174,9 @@ class AgentInbox:
             self.first_step = msg.step
             if msg.step > 0:  # joined mid-episode: the last regular BA step before it
                 self.ba_last = (msg.step - 1) // iv.ba_steps * iv.ba_steps
+                if hasattr(a, "restore"):  # statuses heard before this world state
+                    for status in self.statuses.values():
+                        a.restore(status)
         elif self.joining:
             self.worlds_since_join += 1
         self.ba_last_before = self.ba_last
@@ -198,7 +201,7 @@ class AgentInbox:
         if a.level == "ba":
             if cca_decides(iv, a.t, a.event) and self.assignment_step < a.t:
                 return False
-            return not (patient and (self.assignment_step < 0 or not set(a.mine.tolist()) <= self.status_heard))
+            return not (patient and (self.assignment_step < 0 or not set(a.mine.tolist()) <= set(self.statuses)))
         # the CCA: every base's summary of the last BA decision before this step
         bases = range(a.n_bases)
         if gave_up:

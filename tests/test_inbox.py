@@ -150,7 +150,10 @@ def test_a_restarted_base_takes_its_uavs_tasks_back_from_their_status():
         fresh = BaseAgent(j, sc, env.levels, method.policies["ba"], True, boot_id=99)
         inbox = AgentInbox(fresh)
         mine = [int(i) for i in np.flatnonzero(env.home == j)]
-        for m in [env.host.layout, env.host.world, last[CcaAssignment]] + [last[(UavStatus, i)] for i in mine]:
+        heard = [env.host.world, last[CcaAssignment]] + [last[(UavStatus, i)] for i in mine]
+        if checked == 1:  # the statuses first, then the world state (any order after the layout)
+            heard = heard[2:] + heard[:2]
+        for m in [env.host.layout] + heard:
             r = inbox.offer(encode(m), type(m))
             assert not [n for n in r.notes if n[0] == "warn"], r.notes
         assert np.array_equal(fresh.tasks[mine], env.bas[j].tasks[mine])
