@@ -8,6 +8,7 @@ The Python dependencies the nodes import beyond ROS (numba, msgspec, torch for p
 are those of the repository's pyproject.toml: `pip install -e '.[torch]'` in the same environment.
 """
 
+import os
 from pathlib import Path
 
 from setuptools import setup
@@ -16,8 +17,15 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]  # the repository
 PACKAGES = ["firefight", "sim_node", "baselines", "firefight_msgs_json", "command_center_node", "base_node",
             "uav_node", "hierarchy", "evaluation", "training", "firefight_ros"]
-DIRS = {p: str(ROOT / p) for p in PACKAGES}
-DIRS["firefight_ros"] = str(ROOT / "ros2_ws" / "firefight_ros")
+
+
+def rel(path: Path) -> str:
+    """Paths relative to this folder (colcon refuses absolute data_files)."""
+    return os.path.relpath(path, HERE)
+
+
+DIRS = {p: rel(ROOT / p) for p in PACKAGES}
+DIRS["firefight_ros"] = rel(ROOT / "ros2_ws" / "firefight_ros")
 
 setup(
     name="firefight",
@@ -28,7 +36,7 @@ setup(
                   "firefight_msgs_json": ["schema/*.json"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/firefight"]),
-        ("share/firefight", ["package.xml", str(ROOT / "ros2_ws" / "params.yaml")]),
+        ("share/firefight", ["package.xml", rel(ROOT / "ros2_ws" / "params.yaml")]),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
