@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -45,6 +46,7 @@ class Progress:
         from rosgraph_msgs.msg import Clock
         self.rclpy = rclpy
         self.context = rclpy.Context()
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = graph.cfg.discovery_range  # read when the context starts
         rclpy.init(context=self.context, domain_id=graph.domain_id)
         self.node = rclpy.create_node("launcher", namespace="/firefight", context=self.context)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)

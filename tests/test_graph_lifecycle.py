@@ -240,7 +240,11 @@ def _launch(domain_id, run_dir, *args):
 def test_stopping_the_launcher_leaves_no_process(how, tmp_path, domain_id):
     run_dir = tmp_path / "run"
     launch = _launch(domain_id, run_dir)
-    wait_for(lambda: len(processes_with(str(run_dir / "params.yaml"))) == 15, 120, "15 node processes")
+    pids = wait_for(lambda: (p := processes_with(str(run_dir / "params.yaml"))) and len(p) == 15 and p, 120,
+                    "15 node processes")
+    for pid in pids:  # every node on the run's domain, discovering on this machine only
+        env = dict(kv.split("=", 1) for kv in open(f"/proc/{pid}/environ").read().split("\0") if "=" in kv)
+        assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["ROS_DOMAIN_ID"] == str(domain_id)
     time.sleep(2.0)  # mid-start-up or mid-episode: either must stop cleanly
     launch.send_signal(signal.SIGINT if how == "ctrl-c" else signal.SIGKILL)
     out, err = launch.communicate(timeout=60)
