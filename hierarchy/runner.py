@@ -16,13 +16,13 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import msgspec
 import numpy as np
 
 from base_node import ba as BA
 from command_center_node import cca as CCA
 from firefight_msgs_json import WorldState
 from hierarchy.env import LEVELS, HierarchicalEnv
+from hierarchy.trace import step_line
 from sim_node.episode import EpisodeResult, History, state_bytes
 from sim_node.metrics import episode_metrics
 from uav_node import ua as UA
@@ -75,12 +75,36 @@ def random_masked(caps) -> HierarchyMethod:
     return HierarchyMethod("random", {lv: RandomPolicy() for lv in LEVELS})
 
 
+def torchscript(folder, levels, scenario, greedy: bool = True) -> HierarchyMethod:
+    """Exported TorchScript policies (training/policy_folder.py) as the nodes run them: every agent
+    its own loaded module at batch 1, on one torch thread; argmax, or sampled with each agent's
+    seeded generator when not greedy. Refuses a folder exported for another observation spec
+    (PolicyFolderError naming both hashes)."""
+    from training.policy_folder import load_policy_folder, use_one_thread
+    folder = load_policy_folder(folder, levels, scenario.name)
+    use_one_thread()
+    policies = {"cca": [folder.policy("cca", 0)],
+                "ba": [folder.policy("ba", j) for j in range(scenario.n_bases)],
+                "ua": [folder.policy("ua", i) for i in range(scenario.n_uavs)]}
+    return HierarchyMethod("hmappo" if greedy else "hmappo_sample", policies, greedy=greedy)
+
+
+def agent_policy(spec: str, level: str, agent: int, levels, scenario, sample: bool = False):
+    """One agent's policy from a node's `policy` parameter: "scripted", "random" or a policy folder;
+    returns (policy, greedy). A folder's policy is argmax unless `sample`."""
+    caps = levels.capacities_for(scenario.name)
+    if spec == "scripted":
+        return ScriptedPolicy(level, caps), True
+    if spec == "random":
+        return RandomPolicy(), False
+    from training.policy_folder import load_policy_folder, use_one_thread
+    folder = load_policy_folder(spec, levels, scenario.name)
+    use_one_thread()
+    return folder.policy(level, agent), not sample
+
+
 # transport fields: differ between runs and processes without the episode differing (docs/spaces.md)
 TRANSPORT_FIELDS = ("sender", "boot_id", "seq")
-
-
-def _message_record(msg) -> dict:
-    return msgspec.to_builtins(msg)
 
 
 def run_hierarchy(env: HierarchicalEnv, method: HierarchyMethod, seed: int, *,
@@ -113,16 +137,8 @@ def run_hierarchy(env: HierarchicalEnv, method: HierarchyMethod, seed: int, *,
             if history is not None:
                 history.record(env.sim, 0)
             if out:
-                out.write(json.dumps({
-                    "step": log.step,
-                    "decided": log.decided,
-                    "messages": [_message_record(m) for m in log.messages],
-                    "dropped": [[_message_record(m), rx] for m, rx in log.dropped],
-                    "commands": log.commands[0].tolist(),
-                    "refused": env.sim.so[0, :, 0].tolist(),
-                    "rewards": {"cca": env.rewards["cca"], "ba": env.rewards["ba"].tolist(),
-                                "ua": env.rewards["ua"].tolist()},
-                }) + "\n")
+                out.write(json.dumps(step_line(log.step, log.decided, log.messages, log.dropped, log.commands[0],
+                                               env.sim.so[0, :, 0], env.rewards)) + "\n")
     finally:
         if out:
             out.close()

@@ -1,6 +1,6 @@
 """A UAV agent (one per aircraft): hears the layout, world states and its base's task; decides
 every 10 s; publishes its command to the simulator and its status to its base (paper §3.3.1). No
-ROS here: the node (later) and the in-process bus host this same class."""
+ROS here: the node (node.py) and the in-process bus host this same class."""
 
 from __future__ import annotations
 
@@ -69,4 +69,5 @@ class UavAgent(Agent):
         return [self.outbox.make(UavCommand, self.t, episode_id=eid, uav=i, kind=kind, target=target),
                 self.outbox.make(UavStatus, self.t, episode_id=eid, uav=i, base=self.home,
                                  status=int(view.ui[0, i, C.STATUS]), fuel_kg=float(view.uf[0, i, C.FUEL]),
-                                 water_kg=float(view.uf[0, i, C.WATER]), hotspot=int(self.task))]
+                                 water_kg=float(view.uf[0, i, C.WATER]), hotspot=int(self.task),
+                                 drops_at_tasking=int(self.task_drops))]
