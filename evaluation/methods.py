@@ -61,6 +61,15 @@ def _astar_greedy(scenario):
     return SimPolicyMethod(scenario, AStarGreedyPolicy())
 
 
+def _ga(scenario, config="ga"):
+    from baselines.ga import GAPolicy, load_ga_config
+    return SimPolicyMethod(scenario, GAPolicy(load_ga_config(config)))
+
+
+def _ga_reduced(scenario):
+    return _ga(scenario, "ga_reduced")
+
+
 def _scripted(scenario):
     from hierarchy.runner import scripted
     return HierarchyRun(scenario, scripted)
@@ -93,6 +102,8 @@ METHODS: dict[str, Method] = {
     "reference": Method(_reference, help="a sim-level rule (not from the paper), planned flight"),
     "greedy": Method(_greedy, help="the paper's Greedy baseline (§5.3), direct flight"),
     "astar_greedy": Method(_astar_greedy, help="the paper's A*+Greedy baseline (§5.3), planned flight"),
+    "ga": Method(_ga, help="the paper's GA baseline (§5.3), rerun every minute, direct flight"),
+    "ga_reduced": Method(_ga_reduced, help="the GA with the reduced generation budget of CI (baselines/planners.yaml)"),
     "scripted": Method(_scripted, help="the three-level hierarchy with scripted policies"),
     "random": Method(_random, help="the three-level hierarchy with masked random policies"),
 }
