@@ -2,7 +2,7 @@
 
 A plan gives each UAV an ordered list of hotspots (the GA's chromosome row, paper §5.3: a gene is
 a hotspot index, 0 = none). Each task is one sortie, played out exactly as `PlanExecutor` flies it
-in the simulator (direct flight, as the paper's GA has no path planner):
+in the simulator:
 
   - a UAV with water flies to the hotspot and drops; one without water first flies to the usable
     source that makes position -> source -> hotspot shortest, and scoops to full;
@@ -12,6 +12,9 @@ in the simulator (direct flight, as the paper's GA has no path planner):
   - at most `max_uavs_per_hotspot` UAVs hold a hotspot (from take-off to the drop); a UAV whose
     next hotspot is held waits where it is;
   - a task whose hotspot is already out is skipped; a UAV with no task left holds where it is.
+
+Distances follow the environment's flight mode: straight lines for direct flight (the GA), the
+simulator's shortest paths around the no-fly zones for planned flight (the optimiser's executor).
 
 Everything runs on the simulator's step clock (dt = 10 s): a flight of d km takes
 ceil(d / step_km) steps, a scoop ceil(deficit / (rate dt)) steps, a drop one step, and a UAV's
@@ -36,6 +39,7 @@ import numpy as np
 from numba import njit
 
 from sim_node import core as C
+from sim_node import geometry
 
 ARRIVE_TOL_KM = C.ARRIVE_TOL_KM
 FUEL_TOL = C.FUEL_TOL
@@ -66,6 +70,7 @@ class PlanInstance(NamedTuple):
     hot_point: np.ndarray   # (K,) point index of each hotspot
     hot_i: np.ndarray       # (K,) intensity now
     hot_ids: np.ndarray     # (K,) the simulator's hotspot index
+    hot_priority: np.ndarray  # (K,) priority 1..10 (the optimiser's skip penalty)
     is_source: np.ndarray   # (P,) bool
     uav_ready: np.ndarray   # (N,) step (from now) of the UAV's next decision
     uav_point: np.ndarray   # (N,) point where it decides next
@@ -172,6 +177,8 @@ def plan_instance(sim: C.FireFightSim, b: int, horizon_min: float) -> PlanInstan
     hot_point = n + np.arange(k_n)
     base0 = n + k_n
     src0 = base0 + sim.n_bases
+    if sim.ei[b, C.PLANNED]:  # planned flight: shortest paths around the no-fly zones
+        dist, steps = _planned_distances(sim, b, xy, hot_ids, n)
     src_points = src0 + usable
     is_source = np.zeros(len(xy), bool)
     is_source[src_points] = True
@@ -204,9 +211,41 @@ def plan_instance(sim: C.FireFightSim, b: int, horizon_min: float) -> PlanInstan
     m[M_NORM] = max(1.0, sim.ef[b, C.INIT_I])
     m[M_DT_MIN] = prm[C.P_DT] / 60.0
     m[M_W_TIME], m[M_W_FIRE], m[M_W_COST] = sc.objective.w_time, sc.objective.w_fire, sc.objective.w_cost
-    return PlanInstance(m, dist, steps, via, hot_point, hf[hot_ids, C.INTENSITY].copy(), hot_ids, is_source,
+    return PlanInstance(m, dist, steps, via, hot_point, hf[hot_ids, C.INTENSITY].copy(), hot_ids,
+                        hi[hot_ids, C.PRIORITY].copy(), is_source,
                         ready, point, fuel, water, base0 + ui[:, C.HOME], commit, ok,
                         flying, int(sim.ei[b, C.T]))
+
+
+def _planned_distances(sim: C.FireFightSim, b: int, xy: np.ndarray, hot_ids: np.ndarray, n: int):
+    """Point-to-point planned km: the simulator's site tables where both ends are sites, else a
+    shortest-path query from the point (a UAV that will decide in mid-air)."""
+    ui = sim.ui[b]
+    n_b, n_s = sim.n_bases, sim.n_sources
+    hot0 = n_b + n_s
+    site = np.concatenate([np.full(n, -1), hot0 + hot_ids, np.arange(n_b), n_b + np.arange(n_s)])
+    for i in range(n):  # the site where each UAV decides next, if it is at one
+        running = ui[i, C.TASK] >= 0 and ui[i, C.DONE] == 0
+        if running and ui[i, C.TASK] == C.RETURN:
+            site[i] = ui[i, C.HOME]
+        elif running and ui[i, C.TASK] == C.GOTO_WATER:
+            site[i] = n_b + ui[i, C.TARGET]
+        elif running and ui[i, C.TASK] == C.GOTO_HOTSPOT:
+            site[i] = hot0 + ui[i, C.TARGET]
+        else:
+            site[i] = C.site_of(b, i, sim.ui, n_b, n_s)
+    known = site >= 0
+    dist = np.zeros((len(xy), len(xy)))
+    dist[np.ix_(known, known)] = sim.site_dist[b][np.ix_(site[known], site[known])]
+    tmp = np.zeros((sim.wp.shape[2], 2))
+    g = sim.geo
+    for a in np.flatnonzero(~known):
+        for c in range(n, len(xy)):
+            dist[a, c] = geometry.shortest_path(xy[a, 0], xy[a, 1], xy[c, 0], xy[c, 1], g.infl[b], g.poly_n[b],
+                                                sim.ei[b, C.N_POLY], g.nodes[b], g.node_ok[b], sim.ei[b, C.N_NODES],
+                                                g.gdist[b], g.gnxt[b], tmp)[0]
+    steps = np.vectorize(lambda d: flight_steps(d, sim.params[C.P_STEP_KM]))(dist).astype(np.int64)
+    return dist, steps
 
 
 @njit(cache=True)
@@ -602,20 +641,20 @@ class PlanExecutor:
 
     def _next(self, sim, b, i, tasks, active, held, usable_src) -> tuple[int, int]:
         prm = sim.params
-        uf, ui, hf = sim.uf[b], sim.ui[b], sim.hf[b]
-        x, y, water = uf[i, C.UX], uf[i, C.UY], uf[i, C.WATER]
-        hx_home, hy_home = sim.sites[b, ui[i, C.HOME]]
+        uf, ui = sim.uf[b], sim.ui[b]
+        water, home = uf[i, C.WATER], ui[i, C.HOME]
         usable = uf[i, C.FUEL] - prm[C.P_RESERVE] + FUEL_TOL
         fpk = prm[C.P_FUEL_PER_KM]
         at_base = ui[i, C.AT_BASE] != 0
+        src0, hot0 = sim.n_bases, sim.n_bases + sim.n_sources
         while tasks:
             k = tasks[0]
             if not active[k]:
                 tasks.pop(0)  # already out
                 continue
-            hx, hy = hf[k, C.HX], hf[k, C.HY]
+            h = hot0 + k
             if water > 0:
-                if fpk * (km(x, y, hx, hy) + km(hx, hy, hx_home, hy_home)) > usable:
+                if fpk * (self._from_uav(sim, b, i, h) + self._between(sim, b, h, home)) > usable:
                     if at_base:
                         tasks.pop(0)  # not even a sortie from base reaches it
                         continue
@@ -629,21 +668,36 @@ class PlanExecutor:
                 return C.SCOOP, 0
             best, s_best = np.inf, -1
             for s in usable_src:
-                sx, sy = sim.sf[b, s, 0], sim.sf[b, s, 1]
-                d = km(x, y, sx, sy) + km(sx, sy, hx, hy)
+                d = self._from_uav(sim, b, i, src0 + s) + self._between(sim, b, src0 + s, h)
                 if d < best:
                     best, s_best = d, s
             if s_best < 0:
                 tasks.pop(0)
                 continue
-            sx, sy = sim.sf[b, s_best, 0], sim.sf[b, s_best, 1]
-            if fpk * (km(x, y, sx, sy) + km(sx, sy, hx, hy) + km(hx, hy, hx_home, hy_home)) > usable:
+            src = src0 + s_best
+            need = self._from_uav(sim, b, i, src) + self._between(sim, b, src, h) + self._between(sim, b, h, home)
+            if fpk * need > usable:
                 if at_base:
                     tasks.pop(0)
                     continue
                 return C.RETURN, 0
             return C.GOTO_WATER, int(s_best)
         return C.CONTINUE, 0  # no task left: hold
+
+    @staticmethod
+    def _from_uav(sim, b, i, site) -> float:
+        """km UAV i flies from where it is to a site, in the environment's flight mode."""
+        if sim.ei[b, C.PLANNED]:
+            tmp = np.zeros((sim.wp.shape[2], 2))
+            return C.plan(b, i, site, sim.uf, sim.ui, sim.ei, sim.geo, tmp)[0]
+        x, y = sim.uf[b, i, C.UX], sim.uf[b, i, C.UY]
+        return km(x, y, sim.sites[b, site, 0], sim.sites[b, site, 1])
+
+    @staticmethod
+    def _between(sim, b, a, c) -> float:
+        if sim.ei[b, C.PLANNED]:
+            return sim.site_dist[b, a, c]
+        return km(sim.sites[b, a, 0], sim.sites[b, a, 1], sim.sites[b, c, 0], sim.sites[b, c, 1])
 
 
 def fly_plan(sim: C.FireFightSim, b: int, tasks: list[list[int]], horizon_min: float) -> np.ndarray:

@@ -20,8 +20,8 @@ ga_reduced:
   generations: 25           # ours: 1/20 of the paper's budget, so a CI episode takes seconds
 
 optimizer:
-  decision_steps: 6               # ours: re-solved every minute, like the paper's baselines
-  solver_iterations: 300          # ours: PyVRP iterated-local-search iterations per solve (fixed: deterministic)
-  budget_check_multiplier: 10     # issue 12: J is also reported at 10x the iteration budget
-  distance_scale: 1000            # ours: PyVRP takes integers; km x 1000 = metres
-  skip_penalty_per_priority: 1000 # ours: km of flight a skipped drop costs per priority point (1..10)
+  decision_steps: 6                 # ours: re-solved every minute, like the paper's baselines
+  solver_solutions: 100             # ours: OR-Tools solutions per solve (a fixed budget, so deterministic)
+  max_visits_per_hotspot: 3         # ours: the plan is re-solved every minute; later drops on a hotspot are planned then
+  skip_penalty_j_per_priority: 100  # ours: J a skipped drop costs per priority point (1..10), on top of serving it at the horizon
+  plan_horizon_min: 120             # ours: as the GA's

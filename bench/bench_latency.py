@@ -1,11 +1,13 @@
 """Single-decision latency per method and scale (paper Table 15 / Fig. 8) and replanning time
 after new-hotspot events (Fig. 6).
 
-    python bench/bench_latency.py [--seeds 3] [--out out/latency]
+    python bench/bench_latency.py [--seeds 3] [--methods greedy,astar_greedy,scripted,ga,optimizer]
+                                  [--out out/latency]
 
 Single-decision latency = mean per-step decision time x the method's decision interval (paper
-§5.6): Greedy and A*+Greedy decide every 6 steps (their `decide`, the minute's assignment and
-route planning, is timed; the per-step sortie state machine is the UAVs' own and is not);
+§5.6): Greedy, A*+Greedy, the GA and the optimiser decide every 6 steps (their minute's decision
+is timed: Greedy's assignment, A*+Greedy's route planning, the GA's model set-up and 500
+generations, the optimiser's solve; the per-step sortie state machine is the UAVs' own and is not);
 the hierarchy's levels decide every 1, 2 and 6 steps, so its interval is taken as 1 step and the
 per-step time is all levels' decisions (docs/assumptions.md, 'Latency'). A*+Greedy does all its
 grid work inside its timed decisions (indexing the episode's raster, every A* search), so nothing is
@@ -30,9 +32,12 @@ PAPER_MS = {  # Table 15 as the text gives it (small -> large; medium not given)
     "greedy": {"scale-small": 0.05, "scale-large": 0.12},
     "astar_greedy": {"scale-small": 0.53, "scale-large": 47.75},
     "scripted": {},
+    "ga": {"scale-small": 261.52, "scale-large": 2491.89},
+    "optimizer": {},
 }
-INTERVAL = {"greedy": 6, "astar_greedy": 6, "scripted": 1}
-METHODS = ("greedy", "astar_greedy", "scripted")
+INTERVAL = {"greedy": 6, "astar_greedy": 6, "scripted": 1, "ga": 6, "optimizer": 6}
+GOAL_SHARE = {"astar_greedy": 0.5, "ga": 1.0}  # issue 4: A*+Greedy <= half the paper's; issue 12: GA <= the paper's
+METHODS = ("greedy", "astar_greedy", "scripted", "ga", "optimizer")
 
 
 def measure(method_name: str, suite: str, seeds: list[int]) -> dict:
@@ -55,23 +60,26 @@ def measure(method_name: str, suite: str, seeds: list[int]) -> dict:
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--out", default="out/latency")
     args = ap.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     seeds = list(range(args.seeds))
-    rows = [measure(m, s, seeds) for s in ("scale-small", "scale-medium", "scale-large") for m in METHODS]
-    replans = [measure(m, s, seeds[:1]) for s in ("dynamic-low", "dynamic-medium", "dynamic-high") for m in METHODS]
+    methods = args.methods.split(",")
+    rows = [measure(m, s, seeds) for s in ("scale-small", "scale-medium", "scale-large") for m in methods]
+    replans = [measure(m, s, seeds[:1]) for s in ("dynamic-low", "dynamic-medium", "dynamic-high") for m in methods]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "latency.json").write_text(json.dumps({"scale": rows, "replanning": replans}, indent=1))
-    lines = ["| method | scale | single-decision latency (ms) | paper (ms) | goal: A*+Greedy <= half the paper's |",
+    lines = ["| method | scale | single-decision latency (ms) | paper (ms) | goal: A*+Greedy <= half the paper's, GA <= the paper's |",
              "|---|---|---|---|---|"]
     for r in rows:
         paper = PAPER_MS[r["method"]].get(r["suite"])
         goal = ""
-        if r["method"] == "astar_greedy" and paper is not None:
-            goal = f"{'met' if r['single_decision_ms'] <= paper / 2 else 'MISSED'} (<= {paper / 2:.3g})"
+        if r["method"] in GOAL_SHARE and paper is not None:
+            bound = GOAL_SHARE[r["method"]] * paper
+            goal = f"{'met' if r['single_decision_ms'] <= bound else 'MISSED'} (<= {bound:.3g})"
         lines.append(f"| {r['method']} | {r['suite']} | {r['single_decision_ms']:.3f} | "
                      f"{'' if paper is None else paper} | {goal} |")
     lines += ["", "| method | suite | replanning after a new hotspot, median [min, max] ms | events |", "|---|---|---|---|"]

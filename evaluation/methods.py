@@ -70,6 +70,16 @@ def _ga_reduced(scenario):
     return _ga(scenario, "ga_reduced")
 
 
+def _optimizer_vrp(scenario, **override):
+    from baselines.optimizer import RoutingPolicy, load_optimizer_config
+    return SimPolicyMethod(scenario, RoutingPolicy(load_optimizer_config("optimizer_vrp", **override)))
+
+
+def _optimizer_lsa(scenario):
+    from baselines.optimizer import AssignmentPolicy, load_optimizer_config
+    return SimPolicyMethod(scenario, AssignmentPolicy(load_optimizer_config("optimizer_lsa")))
+
+
 def _scripted(scenario):
     from hierarchy.runner import scripted
     return HierarchyRun(scenario, scripted)
@@ -104,6 +114,8 @@ METHODS: dict[str, Method] = {
     "astar_greedy": Method(_astar_greedy, help="the paper's A*+Greedy baseline (§5.3), planned flight"),
     "ga": Method(_ga, help="the paper's GA baseline (§5.3), rerun every minute, direct flight"),
     "ga_reduced": Method(_ga_reduced, help="the GA with the reduced generation budget of CI (baselines/planners.yaml)"),
+    "optimizer_vrp": Method(_optimizer_vrp, help="OR-Tools rolling-horizon routing with reloads, every minute, planned flight"),
+    "optimizer_lsa": Method(_optimizer_lsa, help="min-cost assignment (linear_sum_assignment) every minute, planned flight"),
     "scripted": Method(_scripted, help="the three-level hierarchy with scripted policies"),
     "random": Method(_random, help="the three-level hierarchy with masked random policies"),
 }

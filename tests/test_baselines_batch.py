@@ -11,13 +11,30 @@ import numpy as np
 import pytest
 
 from baselines.astar_greedy import AStarGreedyPolicy
+from baselines.ga import GAPolicy, load_ga_config
 from baselines.greedy import GreedyPolicy
+from baselines.optimizer import AssignmentPolicy, load_optimizer_config
 from baselines.reference import ReferencePolicy
 from sim_node import core as C
 from sim_node.episode import run_episode, state_bytes
 from sim_node.scenario import load_scenario
 
-POLICIES = [ReferencePolicy, GreedyPolicy, AStarGreedyPolicy]
+class ReducedGA(GAPolicy):
+    name = "ga_reduced"
+
+    def __init__(self):
+        super().__init__(load_ga_config("ga_reduced"))
+
+
+class AssignmentOptimizer(AssignmentPolicy):
+    name = "optimizer_lsa"
+
+    def __init__(self):
+        super().__init__(load_optimizer_config("optimizer_lsa"))
+
+
+# the routing optimiser's batch test is in test_optimizer.py (its solves are too slow for 150 steps x 8)
+POLICIES = [ReferencePolicy, GreedyPolicy, AStarGreedyPolicy, ReducedGA, AssignmentOptimizer]
 SEEDS = [0, 1, 2, 3]
 MAX_STEPS = 150  # A*+Greedy's shared-route bug showed by step 40 on these seeds
 
