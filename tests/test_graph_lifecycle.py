@@ -57,17 +57,18 @@ def _task_over(world, task, base, assignment, i_safe):
 
 
 def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_path, domain_id):
-    """UAV 3's node, then base 1's, are killed (SIGKILL) while they hold tasks, and started again
-    once the simulator has timed out on them. From the step after the restarted node's first
-    command there is no timeout; the UAV's first status and the base's first tasks carry the tasks
-    in force before the kill (unless the world state shows a task over)."""
-    base, uav = 1, 3
+    """A tasked UAV's node (one not of base 1), then base 1's, are killed (SIGKILL) while they hold
+    tasks, and started again once the simulator has timed out on them. From the step after the
+    restarted node's first command there is no timeout; the UAV's first status and the base's first
+    tasks carry the tasks in force before the kill (unless the world state shows a task over)."""
+    base = 1
     base_uavs = [4, 5, 6]
+    others = [0, 1, 2, 3, 7, 8, 9]  # static: UAVs 0-3 at base 0, 4-6 at base 1, 7-9 at base 2
     trace = tmp_path / "graph.jsonl"
     cfg = GraphConfig(suite="static", seed=0, domain_id=domain_id, lockstep_timeout_s=3.0, trace_file=str(trace),
                       run_dir=str(tmp_path / "run"))
     graph = Graph(cfg)
-    watch = Watcher(domain_id, [f"/firefight/uav_{i}/status" for i in [uav] + base_uavs])
+    watch = Watcher(domain_id, [f"/firefight/uav_{i}/status" for i in range(10)])
     graph.start()
     try:
         def tasked(*uavs):
@@ -79,7 +80,9 @@ def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_pa
             graph.spawn(name)
             return killed
 
-        wait_for(lambda: watch.step >= 15 and tasked(uav), 120, "UAV 3 holding a task")
+        # which UAVs hold tasks when depends on the episode; take the first one tasked from step 15
+        uav, = wait_for(lambda: watch.step >= 15 and [i for i in others if tasked(i)][:1], 120,
+                        "a UAV not of base 1 holding a task")
         killed_uav = down_for_a_timeout(f"uav_{uav}")
         wait_for(lambda: watch.step >= killed_uav + 25 and tasked(*base_uavs), 120, "a task at base 1")
         killed_base = down_for_a_timeout(f"ba_{base}")
