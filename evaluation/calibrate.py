@@ -35,7 +35,7 @@ from evaluation.methods import METHODS
 from sim_node import core as C
 from sim_node.scenario import SUITES, load_scenario
 
-RULE_METHODS = ("reference", "scripted", "greedy", "astar_greedy", "ga", "optimizer")
+RULE_METHODS = ("reference", "scripted", "greedy", "astar_greedy", "ga", "ga_reduced", "optimizer")
 DEFAULT_METHODS = ("reference", "scripted", "greedy", "astar_greedy")  # `--methods` adds others
 N_PAPER = 50          # the paper's runs per suite
 BOOTSTRAP = 2000      # resamples for SE_ours and the 95 % interval
@@ -168,6 +168,11 @@ def paper_rows(results: dict, bounds: dict, speed: float) -> list[Row]:
     def have(suite, method):
         return suite in results and _values(results[suite], method, "J").size > 0
 
+    def ran(suite, method):  # the paper's GA rows take the reduced GA where only that ran (CI, --runs 2)
+        if method == "ga" and not have(suite, "ga") and have(suite, "ga_reduced"):
+            return "ga_reduced"
+        return method if have(suite, method) else None
+
     if "static" in results:
         out.append(Row("static", f"demo: {DEMO['first_drops']} drops by {DEMO['first_min']} min and "
                        f"{DEMO['all_drops']} by {DEMO['all_min']} min attainable (planned-flight bound, "
@@ -194,7 +199,7 @@ def paper_rows(results: dict, bounds: dict, speed: float) -> list[Row]:
                                        ("scale-small", "astar_greedy", 99.96, "equal"),
                                        ("scale-medium", "greedy", 99.97, "equal"),
                                        ("scale-medium", "astar_greedy", 99.97, "equal")):
-        if have(suite, method):
+        if method := ran(suite, method):
             label = "close to 100 %" if suite in ("scale-small", "scale-medium") else f"{paper:g} %"
             out.append(Row(suite, f"{method} containment {label}", method, paper, share_se(paper),
                            _values(results[suite], method, "containment_pct"), kind=kind))
@@ -202,7 +207,7 @@ def paper_rows(results: dict, bounds: dict, speed: float) -> list[Row]:
                                        ("dynamic-high", "astar_greedy", 283.8, "equal"),
                                        ("dynamic-low", "ga", 69.1, "report"),
                                        ("dynamic-high", "ga", 491.6, "report")):
-        if have(suite, method):
+        if method := ran(suite, method):
             out.append(Row(suite, f"{method} mean completion {paper:g} min", method, paper, None,
                            _values(results[suite], method, "mission_time_min"), kind=kind))
     for suite, paper, sd in (("dynamic-low", 23.1, None), ("dynamic-medium", 23.5, None), ("dynamic-high", 88.7, 153.9)):

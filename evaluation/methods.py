@@ -132,6 +132,8 @@ METHODS: dict[str, Method] = {
     "astar_greedy": Method(_astar_greedy, help="the paper's A*+Greedy baseline (§5.3), planned flight"),
     "ga": Method(_ga, help="the paper's GA baseline (§5.3), rerun every minute, direct flight"),
     "ga_reduced": Method(_ga_reduced, help="the GA with the reduced generation budget of CI (baselines/planners.yaml)"),
+    # chosen on calibration seeds (docs/assumptions.md, 'The optimiser'): the routing plan
+    "optimizer": Method(_optimizer_vrp, help="what a practitioner would deploy: the routing plan of optimizer_vrp"),
     "optimizer_vrp": Method(_optimizer_vrp, help="OR-Tools rolling-horizon routing with reloads, every minute, planned flight"),
     "optimizer_lsa": Method(_optimizer_lsa, help="min-cost assignment (linear_sum_assignment) every minute, planned flight"),
     "scripted": Method(_scripted, help="the three-level hierarchy with scripted policies"),

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from baselines.greedy import GreedyPolicy
-from evaluation.calibrate import share_se, simulator_bounds, verdict
+from evaluation.calibrate import paper_rows, share_se, simulator_bounds, verdict
 from firefight.cli import main
 from sim_node import core as C
 from sim_node.layout import sample_layout
@@ -131,3 +131,13 @@ def test_calibrate_runs_end_to_end(tmp_path):
     assert "| scale-small | greedy containment close to 100 % | greedy | 99.96 |" in text
     assert (out / "static" / "rows.csv").exists() and (out / "static" / "bounds.json").exists()
     assert main(["calibrate", "--runs", "2", "--out", str(out), "--suites", "bogus"]) == 2
+
+
+def test_the_papers_ga_rows_take_the_reduced_ga_where_only_that_ran():
+    rows = [{"method": "ga_reduced", "status": "ok", "J": 30.0 + s, "mission_time_min": 60.0 + s,
+             "containment_pct": 100.0} for s in range(3)]
+    only_reduced = paper_rows({"dynamic-low": rows}, {}, 500.0)
+    assert [r.method for r in only_reduced if "69.1" in r.figure] == ["ga_reduced"]
+    full = [dict(r, method="ga") for r in rows]
+    both = paper_rows({"dynamic-low": rows + full}, {}, 500.0)
+    assert [r.method for r in both if "69.1" in r.figure] == ["ga"]
