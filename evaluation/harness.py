@@ -19,6 +19,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from evaluation.methods import make_method, parse_method
+from sim_node.injections import load_injections
 from sim_node.scenario import load_scenario
 
 # columns first in rows.csv; every metric key follows in its `firefight sim --json` order
@@ -34,7 +35,8 @@ def _scenario(spec: tuple[str | None, str | None]):
 
 def run_one(task: tuple) -> dict:
     """One episode; never raises (a failure becomes a row)."""
-    spec, method_name, seed = task
+    spec, method_name, seed, *rest = task
+    injections_path = rest[0] if rest else None  # firefight eval --inject
     row = {"method": method_name, "seed": seed, "suite": spec[0] or spec[1], "status": "ok", "error": ""}
     t0 = time.perf_counter()
     try:
@@ -42,7 +44,10 @@ def run_one(task: tuple) -> dict:
         if key not in _cache:
             _cache[key] = make_method(method_name, _scenario(spec))
         method = _cache[key]
-        metrics = method.run(seed).metrics
+        if injections_path:
+            metrics = method.run(seed, injections=load_injections(injections_path, _scenario(spec))).metrics
+        else:
+            metrics = method.run(seed).metrics
         row.update(metrics)
         row["method"] = method_name
     except Exception as e:  # a method's crash on one seed must not end the evaluation
@@ -53,12 +58,12 @@ def run_one(task: tuple) -> dict:
 
 
 def evaluate(methods: list[str], seeds: list[int], *, suite: str | None = None, scenario_path: str | None = None,
-             workers: int | None = None, progress: bool = True) -> list[dict]:
+             workers: int | None = None, progress: bool = True, injections_path: str | None = None) -> list[dict]:
     for m in methods:
         parse_method(m)  # a bad method spec fails here, once, with its clear error (MethodError)
     spec = (suite, scenario_path)
     _scenario(spec)  # a broken scenario fails here, once, with its clear error
-    tasks = [(spec, m, s) for m in methods for s in seeds]
+    tasks = [(spec, m, s, injections_path) for m in methods for s in seeds]
     workers = workers or os.cpu_count() or 1
     bar = tqdm(total=len(tasks), desc="firefight eval", unit="episode", disable=not progress)
     rows = []

@@ -8,7 +8,8 @@ takes none, or missing for one that needs one, is an error (`BadMethodValue`), n
 dropped.
 
 Each factory takes the scenario (and the value, for a method that takes one) and returns an object
-with `name`, `flight_mode` and `run(seed, trace=None, record=False) -> EpisodeResult`.
+with `name`, `flight_mode` and `run(seed, trace=None, record=False, injections=()) -> EpisodeResult`
+(`injections`: sim_node/injections.py, applied in that episode).
 
 This module lives in `evaluation/`, not in the command-line package `firefight/`, so that no
 package imports the command line.
@@ -27,9 +28,9 @@ class SimPolicyMethod:
         self.scenario, self.policy = scenario, policy
         self.name, self.flight_mode = policy.name, policy.flight_mode
 
-    def run(self, seed, trace=None, record=False):
+    def run(self, seed, trace=None, record=False, injections=()):
         from sim_node.episode import run_episode
-        return run_episode(self.scenario, seed, self.policy, trace=trace, record=record)
+        return run_episode(self.scenario, seed, self.policy, trace=trace, record=record, injections=injections)
 
 
 class HierarchyRun:
@@ -41,8 +42,9 @@ class HierarchyRun:
         self.method = make_method(self.env.caps)
         self.name, self.flight_mode = self.method.name, self.method.flight_mode
 
-    def run(self, seed, trace=None, record=False):
+    def run(self, seed, trace=None, record=False, injections=()):
         from hierarchy.runner import run_hierarchy
+        self.env.host.injections = list(injections)  # applied from the next reset on
         return run_hierarchy(self.env, self.method, seed, trace=trace, record=record)
 
 

@@ -46,9 +46,21 @@ def cmd_sim(args) -> int:
     except MethodError as e:
         print(f"firefight sim: {e}", file=sys.stderr)
         return 2
+    injections = []
+    if args.inject:
+        from sim_node.injections import InjectionError, load_injections
+        try:
+            injections = load_injections(args.inject, scenario)
+        except InjectionError as e:
+            print(f"firefight sim: {e}", file=sys.stderr)
+            return 2
     steps = args.render_steps or []
     t0 = time.perf_counter()
-    result = method.run(args.seed, trace=args.trace, record=bool(args.render))
+    try:
+        result = method.run(args.seed, trace=args.trace, record=bool(args.render), injections=injections)
+    except InjectionError as e:  # an injection the episode could not take (e.g. a fire out of reach)
+        print(f"firefight sim: {e}", file=sys.stderr)
+        return 2
     wall = time.perf_counter() - t0
     m = result.metrics
     print(f"firefight sim: suite {scenario.name}, seed {args.seed}, method {method.name} "
@@ -87,8 +99,15 @@ def cmd_eval(args) -> int:
             print(f"firefight eval: {e}", file=sys.stderr)
             return 2
     suite = None if args.scenario else args.suite
+    if args.inject:
+        from sim_node.injections import InjectionError, load_injections
+        try:
+            load_injections(args.inject, load_scenario(path=args.scenario) if args.scenario else load_scenario(suite))
+        except InjectionError as e:
+            print(f"firefight eval: {e}", file=sys.stderr)
+            return 2
     rows = evaluate(methods, seeds, suite=suite, scenario_path=args.scenario, workers=args.workers,
-                    progress=not args.quiet)
+                    progress=not args.quiet, injections_path=args.inject)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_rows(rows, out / "rows.csv")
@@ -223,6 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--trace", metavar="FILE", help="write the per-step trajectory as JSON lines")
     p.add_argument("--render", metavar="PNG", help="draw the map at the end (and at --render-steps)")
     p.add_argument("--render-steps", metavar="T1,T2", type=_steps, help="also draw the map after these steps")
+    p.add_argument("--inject", metavar="FILE", help="fires, failures and link cuts to inject (YAML list; docs/interfaces.md)")
     p.set_defaults(func=cmd_sim)
     p = sub.add_parser("eval", help="methods x suite x seeds in parallel: rows.csv and table.md")
     p.add_argument("--suite", choices=SUITES, default="static")
@@ -235,6 +255,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--inject", metavar="FILE", help="the same injections in every episode (as sim --inject)")
     p.set_defaults(func=cmd_eval)
     p = sub.add_parser("calibrate", help="the assumed parts of the simulator against the paper's reported numbers")
     seeds = p.add_mutually_exclusive_group()

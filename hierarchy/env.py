@@ -34,6 +34,7 @@ from hierarchy.agent import Turn
 from hierarchy.centralised import RewardModel, critic_input
 from hierarchy.config import Levels, check_fits, load_levels
 from sim_node.host import SimulatorHost
+from sim_node.injections import link_pairs
 from sim_node.scenario import Scenario
 from uav_node.agent import UavAgent
 
@@ -52,12 +53,13 @@ class StepLog:
 
 
 class HierarchicalEnv:
-    def __init__(self, scenario: Scenario, levels: Levels | None = None, flight_mode: str = "planned"):
+    def __init__(self, scenario: Scenario, levels: Levels | None = None, flight_mode: str = "planned",
+                 injections=()):
         self.scenario = scenario
         self.levels = levels or load_levels()
         self.caps = self.levels.capacities_for(scenario.name)
         check_fits(self.caps, scenario)
-        self.host = SimulatorHost(scenario, flight_mode)
+        self.host = SimulatorHost(scenario, flight_mode, injections=injections)
         self.sim = self.host.sim  # the truth: read by the rewards and the critic only
         self.n_bases, self.n_uav, self.n_hot = scenario.n_bases, scenario.n_uavs, scenario.n_hotspots_total
         self.cca = CommandCentreAgent(scenario, self.levels)
@@ -131,6 +133,9 @@ class HierarchicalEnv:
     def _begin_step(self, published: list) -> None:
         self.log = StepLog(self.host.t)
         self._commands: list[UavCommand] = []
+        for link in self.host.schedule.links_at(self.host.t):  # injected cuts act from this step's messages
+            for a, b in link_pairs(self.scenario, link):
+                (self.cut if link.action == "cut" else self.restore)(a, b)
         self._publish(published)
         self.turns: dict = {}
         self._pre = self._snapshot()

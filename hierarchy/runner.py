@@ -144,5 +144,7 @@ def run_hierarchy(env: HierarchicalEnv, method: HierarchyMethod, seed: int, *,
             out.close()
     metrics = episode_metrics(env.sim, 0)
     metrics["method"] = method.name
+    if env.host.injections:
+        metrics["injections"] = env.host.schedule.summary()
     metrics["trajectory_sha256"] = digest.hexdigest()
     return EpisodeResult(metrics, history, env.sim)

@@ -405,6 +405,29 @@ def _status(b, i, ui):
 
 
 @njit(cache=True)
+def strike(b, i, repair_steps, uf, ui, ei, geo, wp, tmp):
+    """UAV i fails now: it must return to its base (paper §2.4) and is repaired there for
+    `repair_steps` steps after landing (on the ground: from now)."""
+    ui[b, i, FAILED] = 1
+    if ui[b, i, AT_BASE] != 0:  # fault found on the ground: repair starts now
+        ui[b, i, TASK] = RETURN
+        ui[b, i, TARGET] = ui[b, i, HOME]
+        ui[b, i, DONE] = 1
+        ui[b, i, REPAIR_LEFT] = repair_steps
+    elif not (ui[b, i, TASK] == RETURN and ui[b, i, DONE] == 0):
+        home = ui[b, i, HOME]
+        length, n = plan(b, i, home, uf, ui, ei, geo, tmp)
+        for w in range(n):
+            wp[b, i, w, 0] = tmp[w, 0]
+            wp[b, i, w, 1] = tmp[w, 1]
+        ui[b, i, WP_N] = n
+        ui[b, i, WP_I] = 0
+        ui[b, i, TASK] = RETURN
+        ui[b, i, TARGET] = home
+        ui[b, i, DONE] = 0
+
+
+@njit(cache=True)
 def step_kernel(commands, prm, uf, ui, hf, hi, sf, ef, ei, refusals, so, sof, geo, wp, raster,
                 poly_box, ring_inc, ring_agg, n_uav, n_src, n_hot):
     n_env = uf.shape[0]
@@ -518,23 +541,7 @@ def step_kernel(commands, prm, uf, ui, hf, hi, sf, ef, ei, refusals, so, sof, ge
                     ei[b, FAILURES] += 1
                     ei[b, EV_STEP + EV_FAIL] = 1
                     so[b, i, SO_FAILED] = 1
-                    ui[b, i, FAILED] = 1
-                    if ui[b, i, AT_BASE] != 0:  # fault found on the ground: repair starts now
-                        ui[b, i, TASK] = RETURN
-                        ui[b, i, TARGET] = ui[b, i, HOME]
-                        ui[b, i, DONE] = 1
-                        ui[b, i, REPAIR_LEFT] = int(prm[P_REPAIR_STEPS])
-                    elif not (ui[b, i, TASK] == RETURN and ui[b, i, DONE] == 0):
-                        home = ui[b, i, HOME]
-                        length, n = plan(b, i, home, uf, ui, ei, geo, tmp)
-                        for w in range(n):
-                            wp[b, i, w, 0] = tmp[w, 0]
-                            wp[b, i, w, 1] = tmp[w, 1]
-                        ui[b, i, WP_N] = n
-                        ui[b, i, WP_I] = 0
-                        ui[b, i, TASK] = RETURN
-                        ui[b, i, TARGET] = home
-                        ui[b, i, DONE] = 0
+                    strike(b, i, int(prm[P_REPAIR_STEPS]), uf, ui, ei, geo, wp, tmp)
         ef[b, WIND], ef[b, WIND_DIR] = _wind(seed, t, prm)
 
         # repairs tick on the ground
@@ -638,6 +645,7 @@ class FireFightSim:
         M = self.n_bases = sc.n_bases
         S = self.n_sources = sc.water.count
         H = self.n_hotspots = sc.n_hotspots_total
+        self.n_scheduled = sc.n_hotspots_scheduled  # the layout's; the rest are kept for injected fires
         P = max(1, sc.nofly.zones + sc.nofly.ravines)
         NN = P * ZONE_VERTICES
         G = int(round(sc.map.side_km * 1000 / sc.map.cell_m))
@@ -676,6 +684,8 @@ class FireFightSim:
         self.ring_inc = np.zeros((B, window + 1))
         self.ring_agg = np.zeros((B, window + 1))
         self.layouts: list[Layout | None] = [None] * B
+        self.injected = np.zeros(B, np.int64)         # identities taken by injected fires (schedule_hotspot)
+        self.repair_due = np.full((B, N), -1, np.int64)  # an injected failure's own repair steps, until it lands
         self.ei[:, ENV_DONE] = 1
 
     # ------------------------------------------------------------------ reset / step
@@ -692,10 +702,11 @@ class FireFightSim:
     def load_layout(self, b: int, seed: int, lay: Layout) -> None:
         """Reset environment b onto a given layout (tests and users build layouts by hand)."""
         sc, prm = self.scenario, self.params
-        if (len(lay.bases), len(lay.sources), len(lay.hotspots)) != (self.n_bases, self.n_sources, self.n_hotspots):
+        if (len(lay.bases), len(lay.sources), len(lay.hotspots)) != (self.n_bases, self.n_sources, self.n_scheduled):
             raise ValueError(f"layout has {len(lay.bases)} bases, {len(lay.sources)} sources, "
                              f"{len(lay.hotspots)} hotspots; scenario {sc.name!r} needs "
-                             f"{self.n_bases}, {self.n_sources}, {self.n_hotspots}")
+                             f"{self.n_bases}, {self.n_sources}, {self.n_scheduled}")
+        H = self.n_scheduled
         air = lay.airspace
         self.layouts[b] = lay
         self.ei[b] = 0
@@ -704,20 +715,28 @@ class FireFightSim:
         self.ei[b, SEED] = seed
         self.ei[b, RATE_ARMED] = 1
         self.load_airspace(b, air, self.flight_mode == "planned")
-        self.sites[b] = np.concatenate([lay.bases, lay.sources, lay.hotspots])
+        layout_sites = self.n_bases + self.n_sources + H
+        self.sites[b] = 0.0
+        self.sites[b, :layout_sites] = np.concatenate([lay.bases, lay.sources, lay.hotspots])
         self.sf[b, :, :2] = lay.sources
         self.sf[b, :, 2] = lay.quality
-        every = np.ones(self.sites.shape[1], np.bool_)
-        self.fill_site_tables(b, every, every)
+        known = np.zeros(self.sites.shape[1], np.bool_)
+        known[:layout_sites] = True  # an injected fire's paths are added when it is scheduled
+        self.site_dist[b, layout_sites:, :] = np.inf
+        self.site_dist[b, :, layout_sites:] = np.inf
+        self.fill_site_tables(b, known, known)
         self.hf[b] = 0.0
         self.hi[b] = 0
-        self.hf[b, :, HX], self.hf[b, :, HY] = lay.hotspots[:, 0], lay.hotspots[:, 1]
-        self.hf[b, :, INTENSITY] = lay.intensity
-        self.hf[b, :, I_APPEAR] = lay.intensity
-        self.hi[b, :, PRIORITY] = lay.priority
-        self.hi[b, :, APPEAR_STEP] = lay.appear_step
+        self.hf[b, :H, HX], self.hf[b, :H, HY] = lay.hotspots[:, 0], lay.hotspots[:, 1]
+        self.hf[b, :H, INTENSITY] = lay.intensity
+        self.hf[b, :H, I_APPEAR] = lay.intensity
+        self.hi[b, :H, PRIORITY] = lay.priority
+        self.hi[b, :H, APPEAR_STEP] = lay.appear_step
+        self.hi[b, H:, APPEAR_STEP] = -1  # kept for injected fires: never appear unless scheduled
         self.hi[b, :, FIRST_DROP] = -1
-        self.hi[b, :, PRESENT] = lay.appear_step == 0
+        self.hi[b, :H, PRESENT] = lay.appear_step == 0
+        self.injected[b] = 0
+        self.repair_due[b] = -1
         self.uf[b] = 0.0
         self.ui[b] = 0
         self.uf[b, :, UX] = lay.bases[self.home, 0]
@@ -784,6 +803,95 @@ class FireFightSim:
         step_kernel(commands, self.params, self.uf, self.ui, self.hf, self.hi, self.sf, self.ef,
                     self.ei, self.refusals, self.so, self.sof, self.geo, self.wp, self.raster,
                     self.poly_box, self.ring_inc, self.ring_agg, self.n_uav, self.n_sources, self.n_hotspots)
+        if (self.repair_due >= 0).any():
+            self._own_repairs()
+
+    # ------------------------------------------------------------------ injected events (issue 13)
+    def schedule_hotspot(self, b: int, x: float, y: float, intensity: float, priority: int, step: int) -> int:
+        """Schedule a fire of the user's to appear at `step` (> t) exactly as a scheduled arrival
+        does: the step's kernel makes it present, counts it, and fires `new_hotspot` above the
+        event threshold. Takes the next identity kept for injected fires; returns it. Raises
+        ValueError naming what does not fit (no identity left, a past step, inside a no-fly zone,
+        off the map, out of reach)."""
+        t = int(self.ei[b, T])
+        if step <= t:
+            raise ValueError(f"at_step {step} is not after the current step {t}")
+        k = self.n_scheduled + int(self.injected[b])
+        if k >= self.n_hotspots:
+            raise ValueError(f"no hotspot identity left for injected fires (hotspots.injected_capacity = "
+                             f"{self.n_hotspots - self.n_scheduled})")
+        side = self.scenario.map.side_km
+        if not (0.0 <= x <= side and 0.0 <= y <= side):
+            raise ValueError(f"({x}, {y}) km is off the {side:g} km map")
+        for p in range(int(self.ei[b, N_POLY])):
+            if geometry.point_in_polygon(x, y, self.polys[b, p], self.poly_n[b, p]):
+                raise ValueError(f"({x}, {y}) km is inside no-fly polygon {p}")
+        site = self.site_index("hotspot", k)
+        known = np.zeros(self.sites.shape[1], np.bool_)
+        known[:site + 1] = True
+        fresh = np.zeros_like(known)
+        fresh[site] = True
+        self.sites[b, site] = (x, y)
+        self.fill_site_tables(b, known, fresh)
+        if not np.isfinite(self.site_dist[b, site, :self.n_bases + self.n_sources]).all():
+            self.site_dist[b, site, :] = self.site_dist[b, :, site] = np.inf
+            raise ValueError(f"({x}, {y}) km cannot be reached from every base and source")
+        self.hf[b, k, HX], self.hf[b, k, HY] = x, y
+        self.hf[b, k, INTENSITY] = self.hf[b, k, I_APPEAR] = intensity
+        self.hi[b, k, PRIORITY] = priority
+        self.hi[b, k, APPEAR_STEP] = step
+        self.injected[b] += 1
+        return k
+
+    def fail_now(self, b: int, i: int, repair_steps: int) -> None:
+        """UAV i fails at the current step, as a drawn failure would have struck in the step just
+        run: it flies home, and is repaired for `repair_steps` steps after landing; the step's
+        event, failure count and the UAV-step counts read as the kernel would have left them."""
+        ui, ei, prm = self.ui, self.ei, self.params
+        was_operational = ui[b, i, FAILED] == 0
+        was_standby = ui[b, i, STATUS] == ST_STANDBY
+        tmp = np.zeros((self.wp.shape[2], 2))
+        strike(b, i, repair_steps, self.uf, ui, ei, self.geo, self.wp, tmp)
+        if ui[b, i, AT_BASE] != 0:  # the kernel ticks a repair begun on the ground in the same step
+            if ui[b, i, REPAIR_LEFT] <= 0:
+                ui[b, i, FAILED] = 0
+            else:
+                ui[b, i, REPAIR_LEFT] -= 1
+        elif repair_steps != int(prm[P_REPAIR_STEPS]):
+            self.repair_due[b, i] = repair_steps
+        ei[b, FAILURES] += 1
+        self.so[b, i, SO_FAILED] = 1
+        self._fire(b, EV_FAIL)
+        if ei[b, N_ACTIVE] > 0 and was_operational:  # the kernel counted it operational this step
+            ei[b, OP_STEPS] -= 1
+            ei[b, IDLE_STEPS] -= int(was_standby)
+        ui[b, i, STATUS] = _status(b, i, ui)
+
+    def _fire(self, b: int, cause: int) -> None:
+        ei = self.ei
+        if ei[b, EV_STEP + cause] == 0:
+            ei[b, EV_STEP + cause] = 1
+            ei[b, EV_TOTAL + cause] += 1
+        if ei[b, EVENT_NOW] == 0:
+            ei[b, EVENT_NOW] = 1
+            ei[b, EVENT_STEPS] += 1
+
+    def _own_repairs(self) -> None:
+        """An injected failure's repair time replaces the scenario's once the UAV has landed (the
+        kernel started the scenario's repair at landing and ticked it once)."""
+        landed = (self.repair_due >= 0) & (self.so[:, :, SO_LANDED] != 0)
+        for b, i in zip(*np.nonzero(landed)):
+            self.ui[b, i, REPAIR_LEFT] += self.repair_due[b, i] - int(self.params[P_REPAIR_STEPS])
+            self.repair_due[b, i] = -1
+
+    def hotspots_in_episode(self, b: int) -> np.ndarray:
+        """The hotspot identities of the episode so far: the layout's, and injected fires once they
+        have appeared. The rest (kept free, or a fire scheduled for later) are not part of it, so the
+        trajectory hash leaves them out: the same injections give the same hash whether they came in
+        a file before the start or by request during the episode."""
+        appear = self.hi[b, :, APPEAR_STEP]
+        return np.flatnonzero((np.arange(self.n_hotspots) < self.n_scheduled)
+                              | ((appear >= 0) & (appear <= self.ei[b, T])))
 
     # ------------------------------------------------------------------ views
     def site_index(self, kind: str, index: int) -> int:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from sim_node import core as C
+from sim_node.injections import InjectionError, Link, Schedule
 from sim_node.metrics import episode_metrics
 from sim_node.scenario import Scenario
 
@@ -42,9 +43,12 @@ class History:
 
 
 def state_bytes(sim: C.FireFightSim, b: int) -> bytes:
-    return b"".join(a[b].tobytes() for a in (sim.uf, sim.ui, sim.hf, sim.hi, sim.ef, sim.ei,
-                                             sim.refusals, sim.so, sim.sof, sim.wp, sim.ring_inc,
-                                             sim.ring_agg))
+    """The whole state of environment b; of the hotspots, those of the episode so far
+    (`FireFightSim.hotspots_in_episode`: identities kept for injected fires are left out until used)."""
+    h = sim.hotspots_in_episode(b)
+    return b"".join(a.tobytes() for a in (sim.uf[b], sim.ui[b], sim.hf[b, h], sim.hi[b, h], sim.ef[b], sim.ei[b],
+                                          sim.refusals[b], sim.so[b], sim.sof[b], sim.wp[b], sim.ring_inc[b],
+                                          sim.ring_agg[b]))
 
 
 def layout_record(sim: C.FireFightSim, b: int) -> dict:
@@ -100,9 +104,17 @@ class EpisodeResult:
 
 
 def run_episode(scenario: Scenario, seed: int, policy, *, trace: str | Path | None = None,
-                record: bool = False) -> EpisodeResult:
+                record: bool = False, injections=()) -> EpisodeResult:
+    """With `injections` (sim_node/injections.py): fires and failures only; a sim-level policy has
+    no links to cut."""
+    links = [i for i in injections if isinstance(i, Link)]
+    if links:
+        raise InjectionError(f"{policy.name} commands the simulator directly: it has no links to cut "
+                             f"({len(links)} link injection(s)); link cuts need the hierarchy")
     sim = C.FireFightSim(scenario, batch_size=1, flight_mode=policy.flight_mode)
     sim.reset([seed])
+    schedule = Schedule(scenario, injections)
+    schedule.begin(sim)
     digest = hashlib.sha256(state_bytes(sim, 0))
     history = History() if record else None
     if history is not None:
@@ -114,6 +126,7 @@ def run_episode(scenario: Scenario, seed: int, policy, *, trace: str | Path | No
         while not sim.done[0]:
             commands = policy(sim)
             sim.step(commands)
+            schedule.after_step(sim)
             digest.update(state_bytes(sim, 0))
             if history is not None:
                 history.record(sim, 0)
@@ -124,5 +137,7 @@ def run_episode(scenario: Scenario, seed: int, policy, *, trace: str | Path | No
             out.close()
     metrics = episode_metrics(sim, 0)
     metrics["method"] = policy.name
+    if injections:
+        metrics["injections"] = schedule.summary()
     metrics["trajectory_sha256"] = digest.hexdigest()
     return EpisodeResult(metrics, history, sim)

@@ -122,6 +122,8 @@ class Lockstep:
         """The episode's metrics as `firefight sim` reports them (hierarchy/runner.py)."""
         m = episode_metrics(self.host.sim, 0)
         m["method"] = method
+        if self.host.schedule.items:
+            m["injections"] = self.host.schedule.summary()
         m["trajectory_sha256"] = self.digest.hexdigest()
         return m
 

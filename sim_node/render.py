@@ -53,6 +53,12 @@ class _Episode:
         sim, sc = result.sim, result.sim.scenario
         h = result.history.arrays()
         self.xy, self.status, self.intensity, self.drops = h["xy"], h["status"], h["intensity"], h["drops"]
+        # the hotspots of the episode: the layout's and any injected (sim_node/injections.py)
+        rows = sim.hotspots_in_episode(0)
+        self.intensity = self.intensity[:, rows]
+        self.hot_xy = sim.hf[0, rows][:, [C.HX, C.HY]]
+        appear = sim.hi[0, rows, C.APPEAR_STEP]
+        self.appear = np.where(appear >= 0, appear, np.iinfo(np.int64).max)  # -1: an arrival that never came
         self.T = len(self.xy) - 1
         self.lay, self.raster, self.sc, self.m = sim.layouts[0], sim.raster[0], sc, result.metrics
         self.side = sc.map.side_km
@@ -71,7 +77,7 @@ class _Episode:
         self.seg_status = self.status[1:]
         # the zoom covers every hotspot of the episode, so it stays fixed across frames, padded by
         # 3 km scaled like every layout distance (side / 100 km)
-        hx = self.lay.hotspots
+        hx = self.hot_xy
         cx, cy = (hx.min(0) + hx.max(0)) / 2
         half = max(np.ptp(hx[:, 0]), np.ptp(hx[:, 1])) / 2 + 3.0 * self.side / 100.0
         self.zoom = (cx - half, cx + half, cy - half, cy + half)
@@ -99,7 +105,7 @@ def _draw(ep: _Episode, s: int, path: Path, marker: bool = False, keep: list | N
     _draw_time(ep, s, tx, marker)
     fig.legend(handles=_legend(ep, statuses), loc="upper left", bbox_to_anchor=(0.855, 0.915),
                fontsize=8, frameon=False, title="legend", title_fontsize=9)
-    appeared = int((ep.lay.appear_step <= s).sum())
+    appeared = int((ep.appear <= s).sum())
     end = " (timed out)" if s == ep.T and ep.m.get("timed_out") else ""
     fig.suptitle(f"{ep.sc.name} | seed {ep.m['seed']} | {ep.m['method']} | t = {ep.minutes[s]:.1f} min "
                  f"(step {s}/{ep.T}){end} | drops {ep.n_drops[s]} | water {ep.water_t[s]:.0f} t | "
@@ -145,18 +151,18 @@ def _draw_airspace(ep: _Episode, s: int, ax, norm, full: bool) -> set:
                    edgecolors="white", linewidths=0.3, zorder=5)
     # hotspots that have appeared by s: active sized/coloured by intensity, extinguished as x
     I = ep.intensity[s]
-    here = lay.appear_step <= s
+    here = ep.appear <= s
     act, out = here & (I > ep.safe), here & (I <= ep.safe)
     size = 12 + (60 if full else 100) * np.clip(norm(I[act]), 0, 1)
-    ax.scatter(*lay.hotspots[act].T, s=size, c=I[act], cmap=CMAP, norm=norm,
+    ax.scatter(*ep.hot_xy[act].T, s=size, c=I[act], cmap=CMAP, norm=norm,
                edgecolors="darkred", linewidths=0.6, zorder=6)
-    ax.scatter(*lay.hotspots[out].T, marker="x", s=14 if full else 25, c="k", linewidths=1, zorder=6)
+    ax.scatter(*ep.hot_xy[out].T, marker="x", s=14 if full else 25, c="k", linewidths=1, zorder=6)
     # UAVs now, coloured by status
     xy, stat = ep.xy[s], ep.status[s]
     ax.scatter(*xy.T, marker="^", s=45 if full else 60, c=list(colors[stat]), edgecolors="k",
                linewidths=0.6, zorder=7)
     # labels, placed greedily so they neither overlap each other nor cover a marker
-    lab = _Labels(ax, [(lay.bases, 9), (lay.sources, 8), (lay.hotspots[here], 4), (xy, 5)])
+    lab = _Labels(ax, [(lay.bases, 9), (lay.sources, 8), (ep.hot_xy[here], 4), (xy, 5)])
     if full:
         for m, (x, y) in enumerate(lay.bases):
             lab.add(x, y, f"B{m + 1}", fs + 1, fontweight="bold")
@@ -177,7 +183,7 @@ def _draw_airspace(ep: _Episode, s: int, ax, norm, full: bool) -> set:
         lab.add(*xy[ids[0]], text, fs - 1)
     if not full:  # intensities, strongest first, where there is room
         for k in sorted(np.flatnonzero(act), key=lambda k: -I[k]):
-            lab.add(*lay.hotspots[k], _fmt(I[k]), 6.5, color="darkred", skip=True)
+            lab.add(*ep.hot_xy[k], _fmt(I[k]), 6.5, color="darkred", skip=True)
         ax.set_title("fire zoom (intensity labels)", fontsize=9)
         return set()
     ax.set_xlabel("x [km]")
@@ -230,7 +236,7 @@ class _Labels:
 def _free_corner(ep: _Episode, bar: float) -> tuple:
     """Left end of the scale bar, in the corner with the fewest sites nearby."""
     side, lay = ep.side, ep.lay
-    sites = np.concatenate([lay.bases, lay.sources, lay.hotspots])
+    sites = np.concatenate([lay.bases, lay.sources, ep.hot_xy])
     corners = [(0.04 * side, 0.03 * side), (0.96 * side - bar, 0.03 * side),
                (0.04 * side, 0.95 * side), (0.96 * side - bar, 0.95 * side)]
 

@@ -90,6 +90,7 @@ class Hotspots(_Section):
     slot_capacity: NonNegInt  # an arrival appears only while fewer hotspots are active; 0: no cap
     max_uavs_per_hotspot: PosInt
     uavs_per_hotspot_rule: Literal["fixed", "by_intensity"]
+    injected_capacity: NonNegInt  # hotspot identities kept free for fires injected by hand (sim_node/injections.py)
 
 
 class Fire(_Section):
@@ -180,9 +181,14 @@ class Scenario(_Section):
         return max(1, int(round(self.hotspots.arrival_interval_min * 60 / self.time.dt_s)))
 
     @property
-    def n_hotspots_total(self) -> int:
-        """Every hotspot the episode can ever hold: the initial ones plus all scheduled arrivals."""
+    def n_hotspots_scheduled(self) -> int:
+        """The hotspots of the layout: the initial ones plus all scheduled arrivals."""
         return self.hotspots.initial + self.n_arrivals
+
+    @property
+    def n_hotspots_total(self) -> int:
+        """Every hotspot the episode can ever hold: the layout's, then those kept for injected fires."""
+        return self.n_hotspots_scheduled + self.hotspots.injected_capacity
 
     @property
     def scale(self) -> float:

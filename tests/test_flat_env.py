@@ -90,7 +90,7 @@ def test_an_explicit_seed_is_the_layout_and_reseeds_the_stream():
     obs, _ = env.reset(seed=3)
     assert env.seed_ == 3 and int(env.sim.ei[0, C.SEED]) == 3
     lay = sample_layout(env.scenario, 3)  # exactly the layout of seed 3, as before
-    np.testing.assert_array_equal(env.sim.hf[0, :, C.HX], lay.hotspots[:, 0])
+    np.testing.assert_array_equal(env.sim.hf[0, :env.sim.n_scheduled, C.HX], lay.hotspots[:, 0])  # then those kept for injected fires
     np.testing.assert_array_equal(env.sim.sf[0, :, :2], lay.sources)
     other = FlatUavEnv("static", seed=999)
     obs2, _ = other.reset(seed=3)

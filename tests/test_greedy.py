@@ -50,7 +50,7 @@ def test_greedy_score_trades_intensity_against_distance(tmp_path, i_near, chosen
 def _documented_scores(sim, idle):
     """The score of the module docstring, from env 0's state: 0.7*I/I_max + 0.3*(1 - d/d_max), d
     from each hotspot to its nearest idle UAV, d_max the map diagonal (every hotspot free)."""
-    hf, uf = sim.hf[0], sim.uf[0]
+    hf, uf = sim.hf[0, :sim.n_scheduled], sim.uf[0]  # the layout's hotspots (not those kept for injected fires)
     d = np.hypot(hf[:, C.HX][:, None] - uf[idle, C.UX][None], hf[:, C.HY][:, None] - uf[idle, C.UY][None])
     i = hf[:, C.INTENSITY]
     return 0.7 * i / i.max() + 0.3 * (1 - d.min(axis=1) / (math.sqrt(2) * sim.scenario.map.side_km))

@@ -91,4 +91,4 @@ def test_parallel_lists_must_agree(world):
 def test_layout_carries_no_future_hotspots(world):
     layout, state, _ = world
     assert "hotspots" not in EpisodeLayout.__struct_fields__
-    assert layout.hotspot_capacity == 8 + 9 and len(state.hotspot_id) == 8
+    assert layout.hotspot_capacity == 8 + 9 + 10 and len(state.hotspot_id) == 8  # + kept for injected fires
