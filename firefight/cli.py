@@ -229,6 +229,14 @@ def cmd_topics(args) -> int:
     return topics(domain_id=args.domain_id, wait_s=args.wait, as_json=args.json)
 
 
+def cmd_inject(args) -> int:
+    from firefight_ros.tools import inject
+    fields = {"fire": ("x_km", "y_km", "intensity", "priority", "at_step"),
+              "failure": ("uav", "repair_min", "repair_steps", "at_step"),
+              "link": ("action", "base", "peer", "at_step"), "reset": ("suite", "seed")}[args.kind]
+    return inject(args.kind, {f: getattr(args, f) for f in fields}, domain_id=args.domain_id, timeout_s=args.timeout)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="firefight", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -298,6 +306,33 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--wait", type=float, default=3.0, metavar="S", help="seconds of discovery first (default 3)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_topics)
+    p = sub.add_parser("inject", help="inject a fire, a failure or a link cut into a running graph (a service call)")
+    kinds = p.add_subparsers(dest="kind", required=True)
+    for kind, text in (("fire", "a new hotspot"), ("failure", "a UAV failure"), ("link", "cut or restore a link"),
+                       ("reset", "restart the graph's episode on a seed")):
+        k = kinds.add_parser(kind, help=text)
+        k.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID)")
+        k.add_argument("--timeout", type=float, default=20.0, metavar="S", help="give up after S seconds")
+        k.set_defaults(func=cmd_inject)
+        if kind != "reset":
+            k.add_argument("--at-step", dest="at_step", type=int, help="the step it happens at (default: the next)")
+        if kind == "fire":
+            k.add_argument("--x-km", dest="x_km", type=float, required=True)
+            k.add_argument("--y-km", dest="y_km", type=float, required=True)
+            k.add_argument("--intensity", type=float, required=True)
+            k.add_argument("--priority", type=int, help="1..10 (default 5)")
+        elif kind == "failure":
+            k.add_argument("--uav", type=int, required=True)
+            repair = k.add_mutually_exclusive_group()
+            repair.add_argument("--repair-min", dest="repair_min", type=float, help="default: the scenario's")
+            repair.add_argument("--repair-steps", dest="repair_steps", type=int)
+        elif kind == "link":
+            k.add_argument("--action", choices=("cut", "restore"), required=True)
+            k.add_argument("--base", type=int, required=True)
+            k.add_argument("--peer", required=True, help="cca, uav_<i> (one of the base's UAVs) or all")
+        else:
+            k.add_argument("--seed", type=int, required=True)
+            k.add_argument("--suite", help="default: the running one (another is refused unless it fits)")
     args = parser.parse_args(argv)
     try:
         return args.func(args)

@@ -67,6 +67,13 @@ CLOCK_QOS = Qos(True, False, 1, "sim time for `use_sim_time` nodes, 10 s per ste
                                 "so that default-QoS and best-effort (rclpy's time source) subscribers both match")
 
 
+# The simulator node's services (issue 13): a stock type, so no interface package has to be built
+# (docs/interfaces.md, 'Injected events'): one request parameter per field, one result (accepted, message).
+SERVICE_TYPE = "rcl_interfaces/srv/SetParameters"
+SERVICES = {"fire": f"{NAMESPACE}/sim/inject_fire", "failure": f"{NAMESPACE}/sim/inject_failure",
+            "link": f"{NAMESPACE}/sim/inject_link", "reset": f"{NAMESPACE}/sim/reset"}
+
+
 def layout_topic() -> str:
     return f"{NAMESPACE}/layout"
 

@@ -107,12 +107,13 @@ def main(argv=None) -> int:
     p.add_argument("--run-dir", metavar="DIR", help="keep the params file, logs and result here")
     p.add_argument("--timeout", type=float, default=None, metavar="S", help="give up after S wall seconds")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--inject", metavar="FILE", help="fires and failures to inject at their steps (as firefight sim --inject)")
     args = p.parse_args(argv)
     try:
         graph = Graph(GraphConfig(suite=args.suite, scenario_file=args.scenario, seed=args.seed, policy=args.policy,
                                   sample=args.sample, composed=args.composed, mode=args.mode,
                                   lockstep_timeout_s=args.lockstep_timeout, realtime_factor=args.realtime_factor,
-                                  trace_file=args.trace, domain_id=args.domain_id,
+                                  trace_file=args.trace, inject_file=args.inject, domain_id=args.domain_id,
                                   discovery_range=args.discovery_range, log_level=args.log_level,
                                   use_sim_time=True if args.use_sim_time else None, run_dir=args.run_dir))
     except (GraphError, ScenarioError) as e:

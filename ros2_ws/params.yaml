@@ -25,6 +25,7 @@
     method: scripted         # the method label in the metrics
     exit_when_done: false    # stop when the episode ends (launch.py sets true)
     trace_drain_s: 5.0       # at the end, wall seconds to wait for messages still in flight
+    inject_file: ""          # fires and failures to inject at their steps (YAML list, as `firefight sim --inject`)
 
 /firefight/cca:
   ros__parameters:

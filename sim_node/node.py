@@ -12,9 +12,16 @@ agent topic and writes the episode's trace in the in-process format (hierarchy/t
 `firefight diff` compares a graph run with `firefight sim`. At the end it writes `result_file`
 (the metrics of `firefight sim` and the transport's figures) and logs the metrics.
 
+Services (issue 13; a stock type, firefight_ros/services.py): /firefight/sim/inject_fire,
+inject_failure, inject_link and reset. Each request is checked by the host (SimulatorHost.request)
+and answered accepted + message; one with `at_step` is applied at that step in lockstep, so an
+injected graph run is the in-process run with the same injections (`firefight sim --inject`).
+Requests may come before the episode starts: the host is reset at construction so they are judged
+on the episode's layout, and the start replays them.
+
 Parameters (read-only; ros2_ws/params.yaml): suite, scenario_file, levels_file, seed, flight_mode,
 mode (lockstep | realtime), lockstep_timeout_s, realtime_factor, start_timeout_s, trace_file,
-result_file, method (the label in the metrics), exit_when_done, trace_drain_s.
+result_file, method (the label in the metrics), exit_when_done, trace_drain_s, inject_file.
 """
 
 from __future__ import annotations
@@ -33,12 +40,15 @@ from std_msgs.msg import String
 
 from firefight_msgs_json import MessageError, UavCommand, decode, encode
 from firefight_msgs_json.ordering import StreamOrder, new_boot_id
-from firefight_msgs_json.topics import CLOCK, CLOCK_QOS, TopicMap, command_topic, layout_topic, world_topic
+from firefight_msgs_json.topics import (CLOCK, CLOCK_QOS, SERVICES, TopicMap, command_topic, layout_topic,
+                                        world_topic)
 from firefight_ros.params import ParameterError, declare, declare_path, declare_world
 from firefight_ros.qos import profile
 from firefight_ros.run import main_for
+from firefight_ros.services import RequestError, SetParameters, reply, request_fields
 from hierarchy.trace import GraphTrace
-from sim_node.host import SimulatorHost
+from sim_node.host import LINKS_NOT_CARRIED, SimulatorHost
+from sim_node.injections import InjectionError, Link, as_item, load_injections
 from sim_node.lockstep import MODES, Lockstep
 
 
@@ -72,6 +82,7 @@ class SimNode(Node):
         self.result_file = declare_path(self, "result_file", "write the metrics and the transport's figures here")
         self.method = declare(self, "method", "graph", "the method label in the metrics (scripted, hmappo, ...)")
         self.exit_when_done = declare(self, "exit_when_done", False, "stop spinning when the episode ends")
+        inject_file = declare(self, "inject_file", "", "injections to apply (YAML list, as firefight sim --inject)")
         if mode not in MODES:
             raise ParameterError(f"parameter mode is {mode!r}: expected one of {', '.join(MODES)}")
         if timeout <= 0 or factor <= 0:
@@ -81,7 +92,18 @@ class SimNode(Node):
             raise ParameterError(f"parameter seed is {seed!r}: a seed is a non-negative integer")
         if flight_mode not in ("planned", "direct"):
             raise ParameterError(f"parameter flight_mode is {flight_mode!r}: expected planned or direct")
-        self.lock = Lockstep(SimulatorHost(self.scenario, flight_mode, new_boot_id()), mode, timeout, factor)
+        try:
+            self.file_injections = load_injections(inject_file, self.scenario) if inject_file else []
+        except InjectionError as e:
+            raise ParameterError(f"parameter inject_file: {e}") from None
+        if any(isinstance(i, Link) for i in self.file_injections):
+            raise ParameterError(f"parameter inject_file: {LINKS_NOT_CARRIED}")
+        host = SimulatorHost(self.scenario, flight_mode, new_boot_id(), injections=self.file_injections)
+        try:  # the episode's layout now, so requests before the start are judged on it
+            host.reset(seed)
+        except InjectionError as e:
+            raise ParameterError(f"parameter inject_file: {e}") from None
+        self.lock = Lockstep(host, mode, timeout, factor)
         self.seed = seed
         self.topics = TopicMap(self.scenario)
         self.order = StreamOrder()
@@ -92,6 +114,8 @@ class SimNode(Node):
         self.command_subs = [self.create_subscription(String, command_topic(i), self.on_command,
                                                       profile(self.topics.by_name[command_topic(i)].qos, reader=True))
                              for i in range(self.scenario.n_uavs)]
+        self.injection_services = [self.create_service(SetParameters, name, lambda rq, rs, k=kind: self.on_request(k, rq, rs))
+                         for kind, name in SERVICES.items()]
         self.trace = None
         if self.trace_file:  # the recorder hears every agent topic, commands included
             self.trace = GraphTrace(self.scenario, self.levels, self.lock.host.sim)
@@ -200,6 +224,42 @@ class SimNode(Node):
         if self.lock.mode == "lockstep" and self.lock.due(time.monotonic()):
             self.advance()
 
+    # ------------------------------------------------------------------ services
+    def on_request(self, kind: str, request, response):
+        try:
+            accepted, message = self.take_request(kind, request_fields(request))
+        except RequestError as e:
+            accepted, message = False, f"{kind}: {e}"
+        except Exception as e:  # a fault of ours, not bad input: keep the node and the episode
+            accepted, message = False, f"{kind}: internal error {type(e).__name__}: {e}"
+            self.get_logger().error(f"sim: could not take a {kind} request: {message}")
+        if accepted:  # one severity per call site (rclpy refuses two)
+            self.get_logger().info(f"sim: {kind} request accepted: {message}")
+        else:
+            self.get_logger().warning(f"sim: {kind} request refused: {message}")
+        return reply(response, accepted, message)
+
+    def take_request(self, kind: str, fields: dict) -> tuple[bool, str]:
+        host = self.lock.host
+        if kind != "reset":
+            return host.request(kind, fields, links=False)
+        if set(fields) - {"suite", "seed"} or not isinstance(fields.get("seed"), int) or fields["seed"] < 0:
+            return False, "reset: give `seed` (a non-negative integer) and optionally `suite`, nothing else"
+        why = host.reset_refusal(str(fields.get("suite", "")))
+        if why is None and self.trace is not None:
+            why = "this node records one episode to trace_file; a reset would mix two"
+        if why is None and not self.lock.running and self.step_timer is None:
+            why = "the episode has not started yet; it starts once every node has matched"
+        if why is None and self.finished is not None and self.finished.done():
+            why = "the episode is over and this node ends with it (exit_when_done)"
+        if why:
+            return False, f"reset: {why}"
+        host.injections = list(self.file_injections)
+        self.seed = fields["seed"]
+        self.destroy_timer(self.step_timer)
+        self.start(self.startup_s)
+        return True, f"reset: episode {host.layout.episode_id} started"
+
     def on_heard(self, kind, msg: String) -> None:
         try:
             self.trace.heard(decode(msg.data, kind))
@@ -244,7 +304,8 @@ class SimNode(Node):
         metrics = self.lock.metrics(self.method)
         graph = self.lock.stats()
         graph.update(sim_wait_s=self.startup_s, episode_started_unix=self.started_unix, malformed_commands=self.malformed,
-                     peak_rss_mb=peak_rss_mb())
+                     peak_rss_mb=peak_rss_mb(),
+                     injections=[as_item(i) for i in self.lock.host.injections])  # replay: firefight sim --inject
         if self.trace is not None:
             graph["trace_messages_missing"] = self.trace.missing()
             self.trace.write(self.trace_file)

@@ -156,6 +156,7 @@ def test_a_policy_for_another_observation_spec_is_refused_naming_both_hashes(tmp
     ("base_node.node", ["-p", "base_id:=one"], "parameter base_id"),
     ("sim_node.node", ["-p", "mode:=fast"], "parameter mode is 'fast': expected one of lockstep, realtime"),
     ("sim_node.node", ["-p", "lockstep_timeout_s:=-2.0"], "parameter lockstep_timeout_s is -2.0"),
+    ("sim_node.node", ["-p", "inject_file:=/nowhere.yaml"], "parameter inject_file: /nowhere.yaml: No such file"),
     ("command_center_node.node", ["-p", "suite:=big"], "parameter suite: unknown suite 'big'"),
     ("command_center_node.node", ["-p", "policy:=/nowhere"], "parameter policy: /nowhere: not a policy folder"),
 ])

@@ -55,6 +55,7 @@ class GraphConfig:
     realtime_factor: float = 1.0
     start_timeout_s: float = 120.0
     trace_file: str | None = None
+    inject_file: str | None = None    # injections applied at their steps (as `firefight sim --inject`)
     domain_id: int | None = None      # None: ROS_DOMAIN_ID if set, else one derived from the process id
     discovery_range: str = "LOCALHOST"
     log_level: str = "info"
@@ -110,6 +111,7 @@ class Graph:
         sim.update(seed=int(cfg.seed), mode=cfg.mode, lockstep_timeout_s=float(cfg.lockstep_timeout_s),
                    realtime_factor=float(cfg.realtime_factor), start_timeout_s=float(cfg.start_timeout_s),
                    trace_file=str(Path(cfg.trace_file).resolve()) if cfg.trace_file else "",
+                   inject_file=str(Path(cfg.inject_file).resolve()) if cfg.inject_file else "",
                    result_file=str(self.result_file), method=method_label(cfg.policy, cfg.sample),
                    exit_when_done=True)
         out = {"/**": {"ros__parameters": shared}, f"{NAMESPACE}/sim": {"ros__parameters": sim},

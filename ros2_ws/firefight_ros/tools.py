@@ -150,3 +150,37 @@ def topics(domain_id=None, wait_s: float = 3.0, as_json: bool = False, out=sys.s
         print(f"  publishers:  {', '.join(r['publishers']) or '-'}", file=out)
         print(f"  subscribers: {', '.join(r['subscribers']) or '-'}", file=out)
     return 0
+
+
+def inject(kind: str, fields: dict, domain_id=None, timeout_s: float = 20.0, out=sys.stdout) -> int:
+    """`firefight inject fire|failure|link|reset`: one request to the simulator node's service
+    (firefight_ros/services.py); prints its reply. Exit status 0 accepted, 1 refused, 2 no reply."""
+    from firefight_msgs_json.topics import SERVICES
+    from firefight_ros.services import SetParameters, answer, make_request
+    name = SERVICES[kind]
+    rclpy, context = _context(domain_id)
+    node = rclpy.create_node("firefight_inject", context=context, start_parameter_services=False)
+    client = node.create_client(SetParameters, name)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        end = time.monotonic() + timeout_s
+        while not client.service_is_ready() and time.monotonic() < end:  # discovery
+            executor.spin_once(timeout_sec=0.1)
+        if not client.service_is_ready():
+            print(f"firefight inject: no service {name} within {timeout_s:.0f} s (is a graph running on this "
+                  f"ROS_DOMAIN_ID?)", file=sys.stderr)
+            return 2
+        future = client.call_async(make_request(fields))
+        executor.spin_until_future_complete(future, timeout_sec=max(0.1, end - time.monotonic()))
+        if not future.done():
+            print(f"firefight inject: {name} did not answer within {timeout_s:.0f} s", file=sys.stderr)
+            return 2
+        accepted, message = answer(future.result())
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        if context.ok():
+            rclpy.shutdown(context=context)
+    print(f"{'accepted' if accepted else 'refused'}: {message}", file=out)
+    return 0 if accepted else 1
