@@ -110,6 +110,12 @@ def test_services_inject_during_the_run_and_the_replay_is_the_same_episode(tmp_p
         replies["array"] = client.call("fire", request=SetParameters.Request(parameters=[
             Parameter(name="x_km", value=ParameterValue(type=8, double_array_value=[1.0, 2.0]))]))
         replies["link"] = client.call("link", {"action": "cut", "base": 1, "peer": "cca"})
+        replies["twice"] = client.call("failure", request=SetParameters.Request(parameters=[
+            Parameter(name="uav", value=ParameterValue(type=2, integer_value=1)),
+            Parameter(name="uav", value=ParameterValue(type=2, integer_value=2))]))
+        replies["wrong_type"] = client.call("fire", {"x_km": "west", "y_km": 1.0, "intensity": 3500.0})
+        replies["weak_fire"] = client.call("fire", {"x_km": 40.0, "y_km": 62.0, "intensity": 80.0})
+        replies["no_fields"] = client.call("failure", {})
         replies["reset_counts"] = client.call("reset", {"suite": "scale-small", "seed": 3})
         replies["reset_trace"] = client.call("reset", {"seed": 3})
 
@@ -130,6 +136,10 @@ def test_services_inject_during_the_run_and_the_replay_is_the_same_episode(tmp_p
     assert not replies["unknown_field"][0] and "size" in replies["unknown_field"][1]
     assert replies["array"] == (False, "fire: field `x_km`: expected a bool, integer, double or string value")
     assert not replies["link"][0] and "not carried by the node graph" in replies["link"][1]
+    assert replies["twice"] == (False, "failure: field `uav` is given twice")
+    assert not replies["wrong_type"][0] and "$.x_km" in replies["wrong_type"][1]
+    assert not replies["weak_fire"][0] and "field `intensity` is 80.0" in replies["weak_fire"][1]
+    assert not replies["no_fields"][0] and "`uav`" in replies["no_fields"][1]
     assert replies["reset_counts"] == (False, "reset: suite 'scale-small' has 2 bases and 6 UAVs, the running "
                                               "graph 3 and 10")
     assert replies["reset_trace"] == (False, "reset: this node records one episode to trace_file; a reset "
