@@ -4,7 +4,7 @@ Observation, 4*K_j + 5*N_j + 3*S_j + 3 = 78 floats at benchmark capacities (posi
 base, in map sides; docs/spaces.md):
   per assigned hotspot (4): dx, dy, intensity / I_norm, priority / 10
         (the CCA's hotspots for this base, active; descending priority and intensity, then distance)
-  per managed UAV (5):      dx, dy, fuel / F_max, water / C_max, status / 8
+  per managed UAV (5):      dx, dy, fuel / F_max, water / C_max, status / STATUS_MAX
         (available first, then more fuel, then nearer)
   per local source (3):     dx, dy, quality                      (nearest first)
   base status (3):          available UAVs / N_j, pending hotspots / K_j, mission time / limit
@@ -125,7 +125,7 @@ def ba_features(b, j, assigned, tasks, prm, uf, ui, hf, hi, sf, sites, n_uav, n_
         obs[o + UAV_W * s + UAV_DY] = (uf[b, i, C.UY] - by) / side
         obs[o + UAV_W * s + UAV_FUEL] = uf[b, i, C.FUEL] / prm[C.P_FUEL_CAP]
         obs[o + UAV_W * s + UAV_WATER] = uf[b, i, C.WATER] / prm[C.P_WATER_CAP]
-        obs[o + UAV_W * s + UAV_STATUS] = ui[b, i, C.STATUS] / 8.0
+        obs[o + UAV_W * s + UAV_STATUS] = ui[b, i, C.STATUS] / C.STATUS_MAX
         if key_avail[i] > 0:
             mask[s] = True
             n_avail += 1

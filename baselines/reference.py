@@ -24,6 +24,10 @@ from sim_node import core as C
 def _reference_kernel(prm, uf, ui, hf, hi, sf, ei, geo, n_uav, n_src, n_hot, out):
     site_dist = geo.site_dist
     tmp = np.zeros((geo.gdist.shape[1] + 2, 2))
+    # a holding slot lies up to the ring radius off its site: the simulator's sortie rule counts
+    # it there and back (core.check_command), so these pre-checks do too
+    src_ring = 2.0 * prm[C.P_SRC_RING_KM]
+    hot_ring = 2.0 * prm[C.P_HOT_RING_KM]
     for b in range(uf.shape[0]):
         n_bases = ei[b, C.N_BASES]
         hot0 = n_bases + n_src  # site index of hotspot 0
@@ -72,7 +76,7 @@ def _reference_kernel(prm, uf, ui, hf, hi, sf, ei, geo, n_uav, n_src, n_hot, out
                     d = math.hypot(hf[b, k, C.HX] - x, hf[b, k, C.HY] - y)
                     if d < best_d:
                         length, n = C.plan(b, i, hot0 + k, uf, ui, ei, geo, tmp)
-                        if prm[C.P_FUEL_PER_KM] * (length + site_dist[b, hot0 + k, home]) <= spend:
+                        if prm[C.P_FUEL_PER_KM] * (length + hot_ring + site_dist[b, hot0 + k, home]) <= spend:
                             best, best_d = k, d
                 if best >= 0:
                     out[b, i, 0] = C.GOTO_HOTSPOT
@@ -99,7 +103,7 @@ def _reference_kernel(prm, uf, ui, hf, hi, sf, ei, geo, n_uav, n_src, n_hot, out
                     if hi[b, k, C.PRESENT] != 0 and hf[b, k, C.INTENSITY] > prm[C.P_I_SAFE]:
                         cheapest = min(cheapest, site_dist[b, n_bases + s, hot0 + k]
                                        + site_dist[b, hot0 + k, home])
-                if prm[C.P_FUEL_PER_KM] * (length + cheapest) <= spend:
+                if prm[C.P_FUEL_PER_KM] * (length + src_ring + cheapest + hot_ring) <= spend:
                     best, best_d = s, d
             if best >= 0:
                 out[b, i, 0] = C.GOTO_WATER
@@ -114,7 +118,7 @@ def _no_hotspot_affordable(b, i, home, hot0, spend, prm, uf, ui, hf, hi, ei, geo
         if hi[b, k, C.PRESENT] == 0 or hf[b, k, C.INTENSITY] <= prm[C.P_I_SAFE]:
             continue
         length, n = C.plan(b, i, hot0 + k, uf, ui, ei, geo, tmp)
-        if prm[C.P_FUEL_PER_KM] * (length + geo.site_dist[b, hot0 + k, home]) <= spend:
+        if prm[C.P_FUEL_PER_KM] * (length + 2.0 * prm[C.P_HOT_RING_KM] + geo.site_dist[b, hot0 + k, home]) <= spend:
             return False
     return True
 

@@ -6,7 +6,7 @@ sides; docs/spaces.md):
   per hotspot slot (4): x, y, intensity / I_norm, priority / 10
         (active hotspots; descending priority and intensity, then distance to the nearest base)
   per base (3):         x, y, available UAV share (from the BA summaries)
-  per UAV (M+3):        home-base one-hot, x, y, status / 8
+  per UAV (M+3):        home-base one-hot, x, y, status / STATUS_MAX
   per source (3):       x, y, quality
   mission time (1):     step / step limit
 Heads: one categorical over the M bases per hotspot slot; the joint log-probability sums the valid
@@ -72,7 +72,7 @@ def cca_features(b, ent_x, ent_y, ent_i, ent_p, sites, n_bases, base_avail, uf, 
         obs[o + w * i + ui[b, i, C.HOME]] = 1.0
         obs[o + w * i + M + 0] = uf[b, i, C.UX] / side
         obs[o + w * i + M + 1] = uf[b, i, C.UY] / side
-        obs[o + w * i + M + 2] = ui[b, i, C.STATUS] / 8.0
+        obs[o + w * i + M + 2] = ui[b, i, C.STATUS] / C.STATUS_MAX
     o = HOT_W * K + BASE_W * M + N * w
     for s in range(n_src):
         obs[o + SRC_W * s + 0] = sf[b, s, 0] / side
@@ -166,7 +166,7 @@ def scripted_logits(obs: np.ndarray, mask: np.ndarray, caps, cycle: float = 1.0)
         o_base, o_uav, o_src = offsets(K, M, N)
         base = obs[r, o_base:o_uav].reshape(M, BASE_W)
         per_uav = obs[r, o_uav:o_src].reshape(N, M + 3)
-        working = per_uav[:, M + 2] * 8 < C.ST_FAILED - 0.5  # failed or in repair: not counted
+        working = per_uav[:, M + 2] * C.STATUS_MAX < C.ST_FAILED - 0.5  # failed or in repair: not counted
         uavs = (per_uav[:, :M] * working[:, None]).sum(axis=0)
         load = np.zeros(M)
         for s in range(K):

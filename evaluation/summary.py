@@ -10,7 +10,8 @@ from evaluation.harness import read_rows
 
 SUMMARY_METRICS = (("mission_time_min", "completion (min)"), ("containment_pct", "containment (%)"),
                    ("J", "J"), ("effective_drops", "effective drops"), ("fuel_t", "fuel (t)"),
-                   ("safety_violations", "safety viol."), ("timed_out", "timed out"))
+                   ("separation_conflicts", "sep. conflicts"), ("nofly_entries", "no-fly entries"),
+                   ("timed_out", "timed out"))
 
 
 def _cell(v: np.ndarray, key: str) -> str:

@@ -21,7 +21,9 @@ TABLE_METRICS = [
     ("J_fire", "J_fire"),
     ("J_cost", "J_cost"),
     ("J", "Comprehensive cost J"),
-    ("safety_violations", "Safety violations"),
+    ("separation_conflicts", "Separation conflicts (encounters within D_safe)"),
+    ("separation_exposure_s", "Separation exposure (pair-s within D_safe)"),
+    ("nofly_entries", "No-fly entries"),
     ("timed_out", "Timed out (share of runs)"),
 ]
 

@@ -16,7 +16,15 @@ from typing import Annotated, ClassVar
 
 import msgspec
 
-VERSION = 2  # 2: BaTask carries the drop count at tasking; a BaSummary at every BA decision
+VERSION = 3  # 2: BaTask carries the drop count at tasking; a BaSummary at every BA decision
+# 3: UAV status `waiting_takeoff` (staggered departures) and WorldState.uav_slot (holding slots)
+
+# UAV status codes, in mission order; failed states last (the scripted CCA counts codes below
+# `failed_returning` as working). The simulator (sim_node/core.py) and the observations
+# (status / UAV_STATUS_MAX) read this one table.
+UAV_STATUS_NAMES = ("standby", "waiting_takeoff", "to_water", "scooping", "to_hotspot", "at_hotspot",
+                    "returning", "holding", "failed_returning", "repairing")
+UAV_STATUS_MAX = len(UAV_STATUS_NAMES) - 1
 
 NonNegInt = Annotated[int, msgspec.Meta(ge=0)]
 Index = Annotated[int, msgspec.Meta(ge=-1)]  # -1 = none
@@ -73,7 +81,8 @@ class WorldState(Envelope, kw_only=True):
     uav_at_base: list[bool]
     uav_at_source: list[Index]
     uav_at_hotspot: list[Index]
-    uav_status: list[Annotated[int, msgspec.Meta(ge=0, le=8)]]
+    uav_status: list[Annotated[int, msgspec.Meta(ge=0, le=UAV_STATUS_MAX)]]
+    uav_slot: list[Index]  # holding slot at the site of its macro-action (docs/simulator.md), -1 none
     uav_drops: list[NonNegInt]
     hotspot_id: list[NonNegInt]
     hotspot_x: list[float]
@@ -120,7 +129,7 @@ class UavStatus(Envelope, kw_only=True):
     episode_id: str
     uav: NonNegInt
     base: NonNegInt
-    status: Annotated[int, msgspec.Meta(ge=0, le=8)]
+    status: Annotated[int, msgspec.Meta(ge=0, le=UAV_STATUS_MAX)]
     fuel_kg: Annotated[float, msgspec.Meta(ge=0)]
     water_kg: Annotated[float, msgspec.Meta(ge=0)]
     hotspot: Index
@@ -178,7 +187,7 @@ def _check_lengths(msg) -> None:
     groups = {
         WorldState: (("uav_x", "uav_y", "uav_fuel", "uav_water", "uav_task", "uav_target", "uav_done",
                       "uav_failed", "uav_at_base", "uav_at_source", "uav_at_hotspot", "uav_status",
-                      "uav_drops"),
+                      "uav_slot", "uav_drops"),
                      ("hotspot_id", "hotspot_x", "hotspot_y", "hotspot_intensity", "hotspot_priority",
                       "hotspot_appear_step")),
         CcaAssignment: (("hotspot_id", "base"),),

@@ -25,6 +25,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from firefight_msgs_json.messages import UAV_STATUS_MAX, UAV_STATUS_NAMES
 from sim_node import geometry, rng
 from sim_node.layout import ZONE_VERTICES, Layout, sample_layout
 from sim_node.scenario import Scenario
@@ -50,11 +51,12 @@ REFUSAL_NAMES = (
  R_BUSY) = range(1, 15)
 N_REASONS = len(REFUSAL_NAMES)
 
-# --- UAV status codes (ordered mission phases, as the CCA observes them) -----------------------
-STATUS_NAMES = ("standby", "to_water", "scooping", "to_hotspot", "at_hotspot", "returning",
-                "holding", "failed_returning", "repairing")
-(ST_STANDBY, ST_TO_WATER, ST_SCOOPING, ST_TO_HOTSPOT, ST_AT_HOTSPOT, ST_RETURNING, ST_HOLDING,
- ST_FAILED, ST_REPAIRING) = range(9)
+# --- UAV status codes (ordered mission phases, as the CCA observes them; the table is the
+# messages' own, firefight_msgs_json.messages.UAV_STATUS_NAMES) ------------------------------------
+STATUS_NAMES = UAV_STATUS_NAMES
+STATUS_MAX = UAV_STATUS_MAX  # observations normalise a status code by this (status / STATUS_MAX)
+(ST_STANDBY, ST_WAITING_TAKEOFF, ST_TO_WATER, ST_SCOOPING, ST_TO_HOTSPOT, ST_AT_HOTSPOT, ST_RETURNING,
+ ST_HOLDING, ST_FAILED, ST_REPAIRING) = range(len(STATUS_NAMES))
 
 # --- event causes (paper §4.4; docs/assumptions.md, 'Events') ----------------------------------
 EVENT_NAMES = ("new_hotspot", "uav_failure", "low_fuel", "spread_rate")
@@ -63,25 +65,31 @@ EV_NEW, EV_FAIL, EV_FUEL, EV_RATE = range(4)
 # --- field indices of the packed arrays --------------------------------------------------------
 # UAV floats (B, N, .)
 UX, UY, FUEL, WATER, UAV_FUEL_USED = range(5)
-# UAV ints (B, N, .)
+UF_LEN = 5
+# UAV ints (B, N, .). READY_STEP: the step a flight from the base was accepted (take-off order);
+# SLOT_SITE, SLOT: the site of the running macro-action and the holding slot taken there
+# (-1 none: the site point, shared; a hotspot's slot 0 is its point, every other slot is on a ring)
 (HOME, TASK, TARGET, DONE, FAILED, REPAIR_LEFT, AT_BASE, AT_SOURCE, AT_HOT, IN_NOFLY, FUEL_ARMED,
- WP_N, WP_I, STATUS, UAV_DROPS) = range(15)
+ WP_N, WP_I, STATUS, UAV_DROPS, READY_STEP, SLOT_SITE, SLOT) = range(18)
+UI_LEN = 18
 # hotspot floats (B, H, .)
 HX, HY, INTENSITY, BURNED, I_APPEAR = range(5)
 # hotspot ints (B, H, .)
 PRIORITY, APPEAR_STEP, FIRST_DROP, PRESENT = range(4)
 # env floats (B, .)
 (WIND, WIND_DIR, FUEL_TOTAL, WATER_DROPPED, SUM_I, DENOM_I, INIT_I, LANDING_FUEL_MIN,
- AGG_I) = range(9)
+ AGG_I, SEP_EXPOSURE_S, SEP_MIN_KM) = range(11)
+EF_LEN = 11
 # env ints (B, .)
-(SEED, T, ENV_DONE, TIMED_OUT, PLANNED, DROPS, EFFECTIVE, SEP_VIOL, NOFLY_VIOL, IDLE_STEPS, OP_STEPS,
- ARRIVALS, FAILURES, EVENT_STEPS, EVENT_NOW, RATE_ARMED, LANDINGS, N_POLY, N_NODES,
+(SEED, T, ENV_DONE, TIMED_OUT, PLANNED, DROPS, EFFECTIVE, SEP_CONFLICTS, NOFLY_ENTRIES, IDLE_STEPS,
+ OP_STEPS, ARRIVALS, FAILURES, EVENT_STEPS, EVENT_NOW, RATE_ARMED, LANDINGS, N_POLY, N_NODES,
  N_ACTIVE, N_BASES, N_SOURCES) = range(22)
 N_CAUSES = 4
 EV_STEP = 22    # EV_STEP + cause: 1 when that cause fired in the last step
 EV_TOTAL = 26   # EV_TOTAL + cause: how often it fired in the episode
 EI_LEN = 30
-# per-step outputs, UAV ints (B, N, .): what happened to each UAV in the last step
+# per-step outputs, UAV ints (B, N, .): what happened to each UAV in the last step (SO_SEP:
+# separation conflicts (encounters) of this UAV that began in the step)
 SO_REFUSED, SO_DROP_HOT, SO_SCOOPED, SO_LOW_FUEL, SO_NOFLY, SO_SEP, SO_LANDED, SO_FAILED = range(8)
 # per-step outputs, UAV floats (B, N, .)
 SOF_FUEL, SOF_DIST = range(2)
@@ -91,15 +99,17 @@ SOF_FUEL, SOF_DIST = range(2)
  P_ETA, P_SPREAD_P, P_GROWTH, P_BURN, P_SPREAD_ON, P_SEP, P_FAIL_P, P_REPAIR_STEPS, P_LOW_FUEL,
  P_NEW_HOT_I, P_RATE, P_RATE_WINDOW, P_WIND_MEAN, P_WIND_FLUCT, P_WIND_CHANGE, P_WIND_DIR,
  P_WIND_JIT, P_CELL_KM, P_MAX_PER_HOT, P_STEP_LIMIT, P_P_BASE, P_P_WIND, P_P_SLOPE, P_P_MAX,
- P_SLOPE) = range(34)
-N_PARAMS = 34
+ P_SLOPE, P_TAKEOFFS, P_SRC_SLOTS, P_HOT_SLOTS, P_SRC_RING_KM, P_HOT_RING_KM) = range(39)
+N_PARAMS = 39
 FUEL_TOL = 1e-6  # kg; rounding slack in the sortie fuel rule
 ARRIVE_TOL_KM = 1e-9
 
 
 class Geo(NamedTuple):
     """One batch's airspace and site path tables, passed to the kernels as one argument (numba
-    takes a named tuple and reads its fields by name). Sites are bases, then sources, then hotspots."""
+    takes a named tuple and reads its fields by name). Sites are the NF fixed sites (bases, then
+    sources, then hotspots) and then the holding slots off their site points (docs/simulator.md,
+    'Separation'): a UAV at a slot flies from the tables like one at a site."""
     infl: np.ndarray        # (B, P, V, 2) no-fly polygons inflated by one cell
     poly_n: np.ndarray      # (B, P) vertices per polygon
     nodes: np.ndarray       # (B, NN, 2) visibility-graph nodes (inflated vertices)
@@ -112,6 +122,76 @@ class Geo(NamedTuple):
     site_first: np.ndarray  # (B, NS, NN) first node on that path
     site_dist: np.ndarray   # (B, NS, NS) shortest flight distance between sites
     site_clear: np.ndarray  # (B, NS, NS) the straight line between two sites is clear
+    slot_site: np.ndarray   # (B, NF, NSLOT) site index of holding slot q of fixed site s (-1 none)
+    slot_ok: np.ndarray     # (B, NF, NSLOT) the slot exists and the line from its site to it is clear
+
+
+def slot_sites(n_bases: int, n_src: int, n_hot: int, n_src_slots: int, n_hot_slots: int) -> np.ndarray:
+    """Site index of each holding slot (NF, NSLOT), -1 where there is none. A water source's slots
+    all lie on a ring around it (none at its centre: a UAV bound there would pass between two held
+    ring slots 1.1 km apart); a hotspot's slot 0 is the hotspot itself, its others on a ring. The
+    slots off the site points follow the NF fixed sites in the site tables, sources' first."""
+    nf = n_bases + n_src + n_hot
+    table = np.full((nf, max(1, n_src_slots, n_hot_slots)), -1, np.int64)
+    nxt = nf
+    for s in range(n_bases, n_bases + n_src):
+        for q in range(n_src_slots):
+            table[s, q] = nxt
+            nxt += 1
+    for k in range(n_bases + n_src, nf):
+        for q in range(n_hot_slots):
+            if q == 0:
+                table[k, q] = k
+            else:
+                table[k, q] = nxt
+                nxt += 1
+    return table
+
+
+def source_slots(sc: Scenario) -> int:
+    """Holding slots at a water source: one per UAV, so every UAV can scoop and hold there at once
+    (docs/assumptions.md, 'Separation'); none when slots are off."""
+    return sc.n_uavs if sc.safety.slot_spacing_km > 0 else 0
+
+
+def hotspot_slots(sc: Scenario) -> int:
+    """Holding slots over a hotspot: one per UAV that may hold it at once."""
+    return sc.hotspots.max_uavs_per_hotspot if sc.safety.slot_spacing_km > 0 else 0
+
+
+def slot_offsets(n: int, spacing: float, centre: bool) -> tuple[np.ndarray, float]:
+    """Offsets (n, 2) of n holding slots from their site, and the ring radius R. With `centre`,
+    slot 0 is the site point and the others lie evenly on a ring at least `spacing` from it;
+    without, all n lie on the ring. Neighbours on the ring are at least `spacing` apart
+    (chord 2 R sin(pi / ring) >= spacing)."""
+    off = np.zeros((max(n, 1), 2))
+    first = 1 if centre else 0
+    ring = n - first
+    if ring <= 0 or spacing <= 0:
+        return off, 0.0
+    radius = spacing / (2.0 * math.sin(math.pi / ring)) if ring >= 2 else 0.0
+    if centre:
+        radius = max(radius, spacing)
+    elif ring == 1:
+        radius = 0.0  # one slot and no centre slot: the site point itself
+    for q in range(first, n):
+        a = 2.0 * math.pi * (q - first) / ring
+        off[q] = radius * math.cos(a), radius * math.sin(a)
+    return off, radius
+
+
+class Separation(NamedTuple):
+    """The separation counter's arrays (docs/simulator.md, 'Separation'), one argument for the
+    kernel. `pair_in` is state (the pair was within D_safe, both airborne, at the end of the last
+    step); the rest is rewritten every step. Pairs are stored at [i, j] with i < j."""
+    track: np.ndarray      # (B, N, TL, 3) this step's breakpoints (time s, x, y); [0] = the start
+    track_n: np.ndarray    # (B, N) breakpoints in use
+    air_to: np.ndarray     # (B, N) airborne from the step start until this time (s); -1 not airborne
+    pair_in: np.ndarray    # (B, N, N) int: in an encounter at the end of the last step
+    pair_new: np.ndarray   # (B, N, N) int: encounters that began in the last step
+    pair_xy: np.ndarray    # (B, N, N, 2) where the first of them began (midpoint of the two UAVs)
+    pair_min: np.ndarray   # (B, N, N) closest approach (km) within D_safe in the last step, inf if none
+    pair_exp: np.ndarray   # (B, N, N) seconds within D_safe in the last step
 
 
 def pack_params(sc: Scenario) -> np.ndarray:
@@ -134,6 +214,12 @@ def pack_params(sc: Scenario) -> np.ndarray:
     p[P_P_BASE], p[P_P_WIND], p[P_P_SLOPE], p[P_P_MAX] = f.p_base, f.p_wind_per_mps, f.p_slope, f.p_max
     p[P_SLOPE] = f.slope_deg
     p[P_SEP] = sc.safety.separation_km
+    p[P_TAKEOFFS] = sc.safety.takeoffs_per_base_per_step
+    p[P_SRC_SLOTS] = source_slots(sc)
+    p[P_HOT_SLOTS] = hotspot_slots(sc)
+    # the ring radius bounds every slot's distance from its site: the sortie fuel rule adds it twice
+    p[P_SRC_RING_KM] = slot_offsets(source_slots(sc), sc.safety.slot_spacing_km, False)[1]
+    p[P_HOT_RING_KM] = slot_offsets(hotspot_slots(sc), sc.safety.slot_spacing_km, True)[1]
     # per-step hazard equivalent to the per-10-min failure probability
     p[P_FAIL_P] = 1.0 - (1.0 - u.failure_prob_per_10min) ** (dt / 600.0)
     p[P_REPAIR_STEPS] = round(u.repair_min * 60 / dt)
@@ -168,15 +254,19 @@ def _wind(seed, t, prm):
 
 
 @njit(cache=True)
-def site_of(b, i, ui, n_bases, n_src):
-    """The fixed site UAV i is at (index into the site tables), or -1 when between sites."""
+def site_of(b, i, ui, geo, n_bases, n_src):
+    """The site UAV i is at (index into the site tables: a fixed site, or the holding slot it
+    holds there), or -1 when between sites."""
     if ui[b, i, AT_BASE] != 0:
         return ui[b, i, HOME]
+    site = -1
     if ui[b, i, AT_SOURCE] >= 0:
-        return n_bases + ui[b, i, AT_SOURCE]
-    if ui[b, i, AT_HOT] >= 0:
-        return n_bases + n_src + ui[b, i, AT_HOT]
-    return -1
+        site = n_bases + ui[b, i, AT_SOURCE]
+    elif ui[b, i, AT_HOT] >= 0:
+        site = n_bases + n_src + ui[b, i, AT_HOT]
+    if site >= 0 and ui[b, i, SLOT] >= 0:
+        return geo.slot_site[b, site, ui[b, i, SLOT]]
+    return site
 
 
 @njit(cache=True)
@@ -194,13 +284,44 @@ def plan(b, i, target_site, uf, ui, ei, geo, out_wp):
         out_wp[0, 0] = tx
         out_wp[0, 1] = ty
         return math.hypot(tx - x, ty - y), 1
-    a = site_of(b, i, ui, ei[b, N_BASES], ei[b, N_SOURCES])
+    a = site_of(b, i, ui, geo, ei[b, N_BASES], ei[b, N_SOURCES])
     if a >= 0:
         return geometry.site_path(a, target_site, sites[b], geo.nodes[b], ei[b, N_NODES], geo.gnxt[b],
                                   geo.site_see[b], geo.site_node[b], geo.site_first[b],
                                   geo.site_dist[b], geo.site_clear[b], out_wp)
     return geometry.shortest_path(x, y, tx, ty, geo.infl[b], geo.poly_n[b], ei[b, N_POLY], geo.nodes[b],
                                   geo.node_ok[b], ei[b, N_NODES], geo.gdist[b], geo.gnxt[b], out_wp)
+
+
+@njit(cache=True)
+def choose_slot(b, i, site, n_slots, uf, ui, geo, n_uav):
+    """The holding slot UAV i takes at `site` for a flight there: the one it holds already if it
+    is at or bound for that site, else the free usable slot nearest to it (ties: lower slot), else
+    -1 (every slot taken: the site point, shared; the separation count shows it)."""
+    if n_slots <= 0:
+        return -1
+    if ui[b, i, SLOT_SITE] == site and ui[b, i, SLOT] >= 0:
+        return ui[b, i, SLOT]
+    x = uf[b, i, UX]
+    y = uf[b, i, UY]
+    best = -1
+    best_d = math.inf
+    for q in range(n_slots):
+        if not geo.slot_ok[b, site, q]:
+            continue
+        taken = False
+        for j in range(n_uav):
+            if j != i and ui[b, j, SLOT_SITE] == site and ui[b, j, SLOT] == q:
+                taken = True
+                break
+        if taken:
+            continue
+        at = geo.slot_site[b, site, q]
+        d = math.hypot(geo.sites[b, at, 0] - x, geo.sites[b, at, 1] - y)
+        if d < best_d:
+            best_d = d
+            best = q
+    return best
 
 
 @njit(cache=True)
@@ -257,7 +378,9 @@ def check_command(b, i, kind, target, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_u
         length, n = plan(b, i, n_bases + target, uf, ui, ei, geo, tmp)
         if not math.isfinite(length):
             return R_NO_PATH, False, target, 0
-        if prm[P_FUEL_PER_KM] * (length + site_dist[b, n_bases + target, home]) > usable:
+        # the slot is at most the ring radius from the source: there and, later, home again
+        ring = 2.0 * prm[P_SRC_RING_KM]
+        if prm[P_FUEL_PER_KM] * (length + ring + site_dist[b, n_bases + target, home]) > usable:
             return R_FUEL, False, target, 0
     elif kind == SCOOP:
         target = ui[b, i, AT_SOURCE]
@@ -279,7 +402,8 @@ def check_command(b, i, kind, target, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_u
         length, n = plan(b, i, n_bases + n_src + target, uf, ui, ei, geo, tmp)
         if not math.isfinite(length):
             return R_NO_PATH, False, target, 0
-        if prm[P_FUEL_PER_KM] * (length + site_dist[b, n_bases + n_src + target, home]) > usable:
+        ring = 2.0 * prm[P_HOT_RING_KM]
+        if prm[P_FUEL_PER_KM] * (length + ring + site_dist[b, n_bases + n_src + target, home]) > usable:
             return R_FUEL, False, target, 0
     elif kind == DROP:
         target = ui[b, i, AT_HOT]
@@ -301,6 +425,21 @@ def _command(b, i, kind, target, prm, uf, ui, hf, hi, sf, ei, geo, wp, tmp, n_ua
                                                tmp, n_uav, n_src, n_hot)
     if not changes:
         return reason
+    flight = kind == GOTO_WATER or kind == GOTO_HOTSPOT
+    if flight and ui[b, i, AT_BASE] != 0 and not (ui[b, i, TASK] >= 0 and ui[b, i, DONE] == 0):
+        ui[b, i, READY_STEP] = ei[b, T]  # joins its base's take-off queue (a waiting UAV keeps its place)
+    if flight:
+        # the holding slot at the destination; a ring slot is flown to instead of the site point
+        site = ei[b, N_BASES] + target + (n_src if kind == GOTO_HOTSPOT else 0)
+        n_slots = int(prm[P_SRC_SLOTS] if kind == GOTO_WATER else prm[P_HOT_SLOTS])
+        slot = choose_slot(b, i, site, n_slots, uf, ui, geo, n_uav)
+        if slot >= 0 and geo.slot_site[b, site, slot] != site:
+            length, n = plan(b, i, geo.slot_site[b, site, slot], uf, ui, ei, geo, tmp)
+        ui[b, i, SLOT_SITE] = site
+        ui[b, i, SLOT] = slot
+    elif kind == RETURN:
+        ui[b, i, SLOT_SITE] = -1
+        ui[b, i, SLOT] = -1
     ui[b, i, TASK] = kind
     ui[b, i, TARGET] = target
     if kind == RETURN and ui[b, i, AT_BASE] != 0:  # "return to base" while at base is standby
@@ -329,9 +468,12 @@ def _near_nofly(b, ax, ay, bx, by, poly_box, n_poly, margin):
 
 
 @njit(cache=True)
-def _fly(b, i, prm, uf, ui, ei, wp, raster, poly_box, so):
-    """Advance along the waypoints by one step's distance. Returns (km flown, arrived)."""
+def _fly(b, i, prm, uf, ui, ei, wp, raster, poly_box, so, track, track_n):
+    """Advance along the waypoints by one step's distance. Returns (km flown, arrived). Each
+    straight piece flown is appended to the UAV's track of this step as (time s, x, y) at its end,
+    at cruise speed from the start of the step (the separation counter reads it)."""
     budget = prm[P_STEP_KM]
+    s_per_km = prm[P_DT] / prm[P_STEP_KM]
     flown = 0.0
     cell = prm[P_CELL_KM]
     while ui[b, i, WP_I] < ui[b, i, WP_N]:
@@ -362,6 +504,11 @@ def _fly(b, i, prm, uf, ui, ei, wp, raster, poly_box, so):
             ui[b, i, AT_BASE] = 0
             ui[b, i, AT_SOURCE] = -1
             ui[b, i, AT_HOT] = -1
+            k = track_n[b, i]
+            track[b, i, k, 0] = (flown + step) * s_per_km
+            track[b, i, k, 1] = nx
+            track[b, i, k, 2] = ny
+            track_n[b, i] = k + 1
         uf[b, i, UX] = nx
         uf[b, i, UY] = ny
         budget -= step
@@ -379,6 +526,8 @@ def _status(b, i, ui):
     done = ui[b, i, DONE] != 0
     if ui[b, i, AT_BASE] != 0 and (done or task < 0):
         return ST_STANDBY
+    if ui[b, i, AT_BASE] != 0 and (task == GOTO_WATER or task == GOTO_HOTSPOT):
+        return ST_WAITING_TAKEOFF  # a flight accepted, its base's take-off slot not yet given
     if task == GOTO_WATER:
         return ST_HOLDING if done else ST_TO_WATER
     if task == SCOOP:
@@ -391,10 +540,171 @@ def _status(b, i, ui):
 
 
 @njit(cache=True)
+def _track_at(tr, k, n, t):
+    """Position at time t on a track, t within piece k (from breakpoint k-1 to k); past the last
+    breakpoint the UAV holds there."""
+    if k >= n:
+        return tr[n - 1, 1], tr[n - 1, 2]
+    if t >= tr[k, 0]:
+        return tr[k, 1], tr[k, 2]
+    t0 = tr[k - 1, 0]
+    f = (t - t0) / (tr[k, 0] - t0)
+    return tr[k - 1, 1] + f * (tr[k, 1] - tr[k - 1, 1]), tr[k - 1, 2] + f * (tr[k, 2] - tr[k - 1, 2])
+
+
+@njit(cache=True)
+def pair_conflicts(tr_i, n_i, tr_j, n_j, t_end, sep2, was_in):
+    """Two UAVs' motion over [0, t_end] of one step, each piecewise linear in time (its track):
+    between consecutive breakpoints of either track both move in straight lines, so their relative
+    position is linear and |r(s)|^2 < D^2 is a quadratic in s, solved exactly. Returns
+    (encounters begun, exposure s, closest approach^2 within D (inf if none), within D at t_end,
+    x, y where the first began). An encounter begins whenever the pair goes from D or more apart to
+    closer than D; `was_in` says it was closer at the end of the last step (no new one at t = 0)."""
+    xi, yi = tr_i[0, 1], tr_i[0, 2]
+    xj, yj = tr_j[0, 1], tr_j[0, 2]
+    rx, ry = xi - xj, yi - yj
+    inside = rx * rx + ry * ry < sep2
+    new = 0
+    exposure = 0.0
+    dmin2 = math.inf
+    ex, ey = math.nan, math.nan
+    if inside:
+        dmin2 = rx * rx + ry * ry
+        if not was_in:
+            new = 1
+            ex, ey = 0.5 * (xi + xj), 0.5 * (yi + yj)
+    if n_i == 1 and n_j == 1:  # both held still all step
+        return new, (t_end if inside else 0.0), dmin2, inside, ex, ey
+    t0 = 0.0
+    ki = 1
+    kj = 1
+    while t0 < t_end:
+        ti = tr_i[ki, 0] if ki < n_i else math.inf
+        tj = tr_j[kj, 0] if kj < n_j else math.inf
+        t1 = min(ti, tj, t_end)
+        xi1, yi1 = _track_at(tr_i, ki, n_i, t1)
+        xj1, yj1 = _track_at(tr_j, kj, n_j, t1)
+        sx, sy = xi1 - xj1, yi1 - yj1
+        dx, dy = sx - rx, sy - ry
+        a = dx * dx + dy * dy
+        bq = 2.0 * (rx * dx + ry * dy)
+        c = rx * rx + ry * ry - sep2
+        if a <= 1e-18:  # no relative motion: within D throughout or not at all
+            lo, hi, s_min = (0.0, 1.0, 0.0) if c < 0.0 else (1.0, 0.0, 0.0)
+        else:
+            s_min = min(1.0, max(0.0, -bq / (2.0 * a)))
+            disc = bq * bq - 4.0 * a * c
+            lo, hi = 1.0, 0.0
+            if disc > 0.0:
+                sq = math.sqrt(disc)
+                lo = max(0.0, (-bq - sq) / (2.0 * a))
+                hi = min(1.0, (-bq + sq) / (2.0 * a))
+        if lo < hi:
+            exposure += (t1 - t0) * (hi - lo)
+            dmin2 = min(dmin2, max(0.0, a * s_min * s_min + bq * s_min + c + sep2))
+            if not inside:  # came within D inside this piece: a crossing between the samples counts
+                if new == 0:
+                    ex = 0.5 * (xi + lo * (xi1 - xi) + xj + lo * (xj1 - xj))
+                    ey = 0.5 * (yi + lo * (yi1 - yi) + yj + lo * (yj1 - yj))
+                new += 1
+        if ti <= t1:
+            ki += 1
+        if tj <= t1:
+            kj += 1
+        t0 = t1
+        xi, yi, xj, yj = xi1, yi1, xj1, yj1
+        rx, ry = sx, sy
+        inside = rx * rx + ry * ry < sep2
+    return new, exposure, dmin2, inside, ex, ey
+
+
+@njit(cache=True)
+def _count_separation(b, prm, ef, ei, so, sof, sep, n_uav, box):
+    """Separation conflicts of this step between UAVs airborne at the same times (docs/simulator.md,
+    'Separation'): encounters begun, exposure (pair-seconds within D_safe), closest approach.
+    `box` (N, 4) is scratch for each track's bounding box."""
+    d_safe = prm[P_SEP]
+    sep2 = d_safe * d_safe
+    dt = prm[P_DT]
+    for i in range(n_uav):
+        x0 = x1 = sep.track[b, i, 0, 1]
+        y0 = y1 = sep.track[b, i, 0, 2]
+        for k in range(1, sep.track_n[b, i]):
+            x0 = min(x0, sep.track[b, i, k, 1])
+            x1 = max(x1, sep.track[b, i, k, 1])
+            y0 = min(y0, sep.track[b, i, k, 2])
+            y1 = max(y1, sep.track[b, i, k, 2])
+        box[i, 0], box[i, 1], box[i, 2], box[i, 3] = x0, x1, y0, y1
+    sep.pair_new[b] = 0
+    sep.pair_min[b] = math.inf
+    sep.pair_exp[b] = 0.0
+    for i in range(n_uav):
+        if sep.air_to[b, i] < 0.0:  # not airborne in this step: no pair of it is in conflict
+            for j in range(n_uav):
+                sep.pair_in[b, min(i, j), max(i, j)] = 0
+            continue
+        for j in range(i + 1, n_uav):
+            t_end = min(sep.air_to[b, i], sep.air_to[b, j])
+            # not both airborne at any time, or their tracks' boxes D_safe apart: cannot meet
+            gx = max(0.0, box[j, 0] - box[i, 1], box[i, 0] - box[j, 1])
+            gy = max(0.0, box[j, 2] - box[i, 3], box[i, 2] - box[j, 3])
+            if t_end < 0.0 or gx * gx + gy * gy >= sep2:
+                sep.pair_in[b, i, j] = 0
+                continue
+            new, exposure, dmin2, inside, ex, ey = pair_conflicts(
+                sep.track[b, i], sep.track_n[b, i], sep.track[b, j], sep.track_n[b, j], t_end, sep2,
+                sep.pair_in[b, i, j] != 0)
+            # an encounter ends when the pair is D or more apart, or when one of them lands
+            sep.pair_in[b, i, j] = 1 if (inside and t_end >= dt) else 0
+            ef[b, SEP_EXPOSURE_S] += exposure
+            sep.pair_exp[b, i, j] = exposure
+            if dmin2 < math.inf:
+                d = math.sqrt(dmin2)
+                sep.pair_min[b, i, j] = d
+                ef[b, SEP_MIN_KM] = min(ef[b, SEP_MIN_KM], d)
+            if new > 0:
+                sep.pair_new[b, i, j] = new
+                sep.pair_xy[b, i, j, 0] = ex
+                sep.pair_xy[b, i, j, 1] = ey
+                ei[b, SEP_CONFLICTS] += new
+                so[b, i, SO_SEP] += new
+                so[b, j, SO_SEP] += new
+
+
+@njit(cache=True)
+def _takeoffs(b, prm, ui, n_uav, n_bases, launch):
+    """Which UAVs waiting at their base take off this step: at most `takeoffs_per_base_per_step`
+    per base (0: no limit), first come first served (the step the flight was accepted, then the
+    lower index). A UAV one step behind another on the same path is one step's flight, 1.39 km,
+    behind it: apart by more than D_safe."""
+    limit = int(prm[P_TAKEOFFS])
+    for i in range(n_uav):
+        launch[i] = limit == 0
+    if limit == 0:
+        return
+    for j in range(n_bases):
+        for _ in range(limit):
+            best = -1
+            for i in range(n_uav):
+                task = ui[b, i, TASK]
+                if ui[b, i, HOME] != j or launch[i] or ui[b, i, AT_BASE] == 0 or ui[b, i, DONE] != 0:
+                    continue
+                if task != GOTO_WATER and task != GOTO_HOTSPOT:
+                    continue
+                if best < 0 or ui[b, i, READY_STEP] < ui[b, best, READY_STEP]:
+                    best = i
+            if best < 0:
+                break
+            launch[best] = True
+
+
+@njit(cache=True)
 def step_kernel(commands, prm, uf, ui, hf, hi, sf, ef, ei, refusals, so, sof, geo, wp, raster,
-                poly_box, ring_inc, ring_agg, n_uav, n_src, n_hot):
+                poly_box, ring_inc, ring_agg, sep, n_uav, n_src, n_hot):
     n_env = uf.shape[0]
     tmp = np.zeros((wp.shape[2], 2))
+    launch = np.zeros(n_uav, np.bool_)
+    box = np.zeros((n_uav, 4))
     for b in range(n_env):
         if ei[b, ENV_DONE] != 0:
             continue
@@ -417,13 +727,24 @@ def step_kernel(commands, prm, uf, ui, hf, hi, sf, ef, ei, refusals, so, sof, ge
             if reason != ACCEPTED:
                 refusals[b, reason] += 1
 
-        # 2. one step of each macro-action
+        # 2. one step of each macro-action (a flight from a base waits for its take-off slot)
+        _takeoffs(b, prm, ui, n_uav, ei[b, N_BASES], launch)
+        for i in range(n_uav):
+            sep.track[b, i, 0, 0] = 0.0
+            sep.track[b, i, 0, 1] = uf[b, i, UX]
+            sep.track[b, i, 0, 2] = uf[b, i, UY]
+            sep.track_n[b, i] = 1
+            sep.air_to[b, i] = prm[P_DT] if ui[b, i, AT_BASE] == 0 else -1.0
         for i in range(n_uav):
             task = ui[b, i, TASK]
             if task < 0 or ui[b, i, DONE] != 0:
                 continue
             if task == GOTO_WATER or task == GOTO_HOTSPOT or task == RETURN:
-                flown, arrived = _fly(b, i, prm, uf, ui, ei, wp, raster, poly_box, so)
+                if ui[b, i, AT_BASE] != 0 and task != RETURN and not launch[i]:
+                    continue  # waiting on the ground for its base's next take-off slot
+                flown, arrived = _fly(b, i, prm, uf, ui, ei, wp, raster, poly_box, so, sep.track, sep.track_n)
+                if ui[b, i, AT_BASE] == 0:
+                    sep.air_to[b, i] = prm[P_DT]  # airborne from the start of the step (took off at t = 0)
                 burn = flown * prm[P_FUEL_PER_KM]
                 uf[b, i, FUEL] = max(0.0, uf[b, i, FUEL] - burn)
                 uf[b, i, UAV_FUEL_USED] += burn
@@ -437,6 +758,7 @@ def step_kernel(commands, prm, uf, ui, hf, hi, sf, ef, ei, refusals, so, sof, ge
                     elif task == GOTO_HOTSPOT:
                         ui[b, i, AT_HOT] = ui[b, i, TARGET]
                     else:  # landed: refuel is an instant reset (paper §2.4)
+                        sep.air_to[b, i] = sep.track[b, i, sep.track_n[b, i] - 1, 0]
                         ui[b, i, AT_BASE] = 1
                         ei[b, LANDINGS] += 1
                         ef[b, LANDING_FUEL_MIN] = min(ef[b, LANDING_FUEL_MIN], uf[b, i, FUEL])
@@ -512,6 +834,8 @@ def step_kernel(commands, prm, uf, ui, hf, hi, sf, ef, ei, refusals, so, sof, ge
                         ui[b, i, TASK] = RETURN
                         ui[b, i, TARGET] = home
                         ui[b, i, DONE] = 0
+                    ui[b, i, SLOT_SITE] = -1  # going home: its holding slot is free again
+                    ui[b, i, SLOT] = -1
         ef[b, WIND], ef[b, WIND_DIR] = _wind(seed, t, prm)
 
         # repairs tick on the ground
@@ -571,21 +895,9 @@ def step_kernel(commands, prm, uf, ui, hf, hi, sf, ef, ei, refusals, so, sof, ge
                 ei[b, OP_STEPS] += 1
                 if ui[b, i, STATUS] == ST_STANDBY:
                     ei[b, IDLE_STEPS] += 1
-        sep2 = prm[P_SEP] * prm[P_SEP]
+        _count_separation(b, prm, ef, ei, so, sof, sep, n_uav, box)
         for i in range(n_uav):
-            if ui[b, i, AT_BASE] != 0:
-                continue
-            for j in range(i + 1, n_uav):
-                if ui[b, j, AT_BASE] != 0:
-                    continue
-                dx = uf[b, i, UX] - uf[b, j, UX]
-                dy = uf[b, i, UY] - uf[b, j, UY]
-                if dx * dx + dy * dy < sep2:
-                    ei[b, SEP_VIOL] += 1
-                    so[b, i, SO_SEP] += 1
-                    so[b, j, SO_SEP] += 1
-        for i in range(n_uav):
-            ei[b, NOFLY_VIOL] += so[b, i, SO_NOFLY]
+            ei[b, NOFLY_ENTRIES] += so[b, i, SO_NOFLY]
 
         if n_active == 0:
             ei[b, ENV_DONE] = 1
@@ -619,17 +931,20 @@ class FireFightSim:
         NN = P * ZONE_VERTICES
         G = int(round(sc.map.side_km * 1000 / sc.map.cell_m))
         self.home = np.repeat(np.arange(M), sc.uav.per_base)
-        self.uf = np.zeros((B, N, 5))
-        self.ui = np.zeros((B, N, 15), np.int64)
+        self.uf = np.zeros((B, N, UF_LEN))
+        self.ui = np.zeros((B, N, UI_LEN), np.int64)
         self.hf = np.zeros((B, H, 5))
         self.hi = np.zeros((B, H, 4), np.int64)
         self.sf = np.zeros((B, S, 3))
-        self.ef = np.zeros((B, 9))
+        self.ef = np.zeros((B, EF_LEN))
         self.ei = np.zeros((B, EI_LEN), np.int64)
         self.refusals = np.zeros((B, N_REASONS), np.int64)
         self.so = np.zeros((B, N, 8), np.int64)
         self.sof = np.zeros((B, N, 2))
-        NS = M + S + H  # sites: bases, sources, hotspots
+        n_src_slots, n_hot_slots = source_slots(sc), hotspot_slots(sc)
+        slot_site = slot_sites(M, S, H, n_src_slots, n_hot_slots)
+        NF = M + S + H  # fixed sites: bases, sources, hotspots; then the holding slots off their points
+        NS = max(NF, int(slot_site.max()) + 1)
         self.polys = np.zeros((B, P, ZONE_VERTICES, 2))
         self.infl = np.zeros((B, P, ZONE_VERTICES, 2))
         self.poly_n = np.zeros((B, P), np.int64)
@@ -643,10 +958,20 @@ class FireFightSim:
         self.site_first = np.zeros((B, NS, NN), np.int64)
         self.site_dist = np.zeros((B, NS, NS))
         self.site_clear = np.zeros((B, NS, NS), np.bool_)
+        spacing = sc.safety.slot_spacing_km
+        self.slot_off = np.zeros(slot_site.shape + (2,))  # offset of each slot from its site point
+        self.slot_off[M:M + S, :n_src_slots] = slot_offsets(n_src_slots, spacing, False)[0][:n_src_slots]
+        self.slot_off[M + S:, :n_hot_slots] = slot_offsets(n_hot_slots, spacing, True)[0][:n_hot_slots]
+        self.slot_site = np.repeat(slot_site[None], B, axis=0)
+        self.slot_ok = np.zeros(self.slot_site.shape, np.bool_)
         self.geo = Geo(self.infl, self.poly_n, self.nodes, self.node_ok, self.gdist, self.gnxt,
                        self.sites, self.site_see, self.site_node, self.site_first, self.site_dist,
-                       self.site_clear)
+                       self.site_clear, self.slot_site, self.slot_ok)
         self.wp = np.zeros((B, N, NN + 2, 2))
+        # a step's breakpoints: the start, each waypoint reached (at most NN + 2) and where it stops
+        self.sep = Separation(np.zeros((B, N, NN + 3, 3)), np.zeros((B, N), np.int64), np.full((B, N), -1.0),
+                              np.zeros((B, N, N), np.int64), np.zeros((B, N, N), np.int64),
+                              np.zeros((B, N, N, 2)), np.full((B, N, N), np.inf), np.zeros((B, N, N)))
         self.raster = np.zeros((B, G, G), np.uint8)
         self.poly_box = np.zeros((B, P, 4))  # x0, x1, y0, y1 of each polygon
         window = int(self.params[P_RATE_WINDOW])
@@ -681,11 +1006,17 @@ class FireFightSim:
         self.ei[b, SEED] = seed
         self.ei[b, RATE_ARMED] = 1
         self.load_airspace(b, air, self.flight_mode == "planned")
-        self.sites[b] = np.concatenate([lay.bases, lay.sources, lay.hotspots])
+        self.sites[b] = 0.0
+        self.sites[b, :self.n_fixed_sites] = np.concatenate([lay.bases, lay.sources, lay.hotspots])
+        self.place_slots(b, np.ones(self.n_fixed_sites, np.bool_))
         self.sf[b, :, :2] = lay.sources
         self.sf[b, :, 2] = lay.quality
         every = np.ones(self.sites.shape[1], np.bool_)
         self.fill_site_tables(b, every, every)
+        # a slot is usable when the straight line from its site to it is clear, so the fuel rule's
+        # bound (the ring radius there and back) holds for it
+        idx = np.maximum(self.slot_site[b], 0)
+        self.slot_ok[b] = (self.slot_site[b] >= 0) & self.site_clear[b][np.arange(self.n_fixed_sites)[:, None], idx]
         self.hf[b] = 0.0
         self.hi[b] = 0
         self.hf[b, :, HX], self.hf[b, :, HY] = lay.hotspots[:, 0], lay.hotspots[:, 1]
@@ -707,12 +1038,15 @@ class FireFightSim:
         self.ui[b, :, AT_HOT] = -1
         self.ui[b, :, FUEL_ARMED] = 1
         self.ui[b, :, STATUS] = ST_STANDBY
+        self.ui[b, :, SLOT_SITE] = -1
+        self.ui[b, :, SLOT] = -1
         initial = float(lay.intensity[lay.appear_step == 0].sum())
         self.ef[b, INIT_I] = initial
         self.ef[b, DENOM_I] = initial
         self.ef[b, SUM_I] = initial  # the t = 0 term of J_fire
         self.ef[b, AGG_I] = initial
         self.ef[b, LANDING_FUEL_MIN] = np.inf
+        self.ef[b, SEP_MIN_KM] = np.inf
         self.ef[b, WIND], self.ef[b, WIND_DIR] = _wind(seed, 0, prm)
         self.ring_inc[b] = 0.0
         self.ring_agg[b] = 0.0
@@ -722,6 +1056,29 @@ class FireFightSim:
         self.so[b] = 0
         self.so[b, :, SO_DROP_HOT] = -1
         self.sof[b] = 0.0
+        self.sep.track[b] = 0.0
+        self.sep.track_n[b] = 0
+        self.sep.air_to[b] = -1.0
+        self.sep.pair_in[b] = 0
+        self.sep.pair_new[b] = 0
+        self.sep.pair_xy[b] = 0.0
+        self.sep.pair_min[b] = np.inf
+        self.sep.pair_exp[b] = 0.0
+
+    @property
+    def n_fixed_sites(self) -> int:
+        return self.n_bases + self.n_sources + self.n_hotspots
+
+    def place_slots(self, b: int, fixed: np.ndarray) -> np.ndarray:
+        """Put the holding slots of the given fixed sites (a mask over the NF fixed sites) at their
+        positions in the site array; returns the mask over all sites of the slot sites placed."""
+        placed = np.zeros(self.sites.shape[1], np.bool_)
+        for s in np.flatnonzero(fixed):
+            for q in np.flatnonzero(self.slot_site[b, s] >= 0):
+                at = self.slot_site[b, s, q]
+                self.sites[b, at] = self.sites[b, s] + self.slot_off[s, q]
+                placed[at] = True
+        return placed
 
     def load_airspace(self, b: int, air, planned: bool) -> None:
         """Environment b's no-fly polygons, visibility graph and raster (agents' views use it too)."""
@@ -760,7 +1117,8 @@ class FireFightSim:
             raise ValueError(f"commands must have shape {(self.batch_size, self.n_uav, 2)}, got {commands.shape}")
         step_kernel(commands, self.params, self.uf, self.ui, self.hf, self.hi, self.sf, self.ef,
                     self.ei, self.refusals, self.so, self.sof, self.geo, self.wp, self.raster,
-                    self.poly_box, self.ring_inc, self.ring_agg, self.n_uav, self.n_sources, self.n_hotspots)
+                    self.poly_box, self.ring_inc, self.ring_agg, self.sep, self.n_uav, self.n_sources,
+                    self.n_hotspots)
 
     # ------------------------------------------------------------------ views
     def site_index(self, kind: str, index: int) -> int:

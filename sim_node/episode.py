@@ -44,7 +44,7 @@ class History:
 def state_bytes(sim: C.FireFightSim, b: int) -> bytes:
     return b"".join(a[b].tobytes() for a in (sim.uf, sim.ui, sim.hf, sim.hi, sim.ef, sim.ei,
                                              sim.refusals, sim.so, sim.sof, sim.wp, sim.ring_inc,
-                                             sim.ring_agg))
+                                             sim.ring_agg, sim.sep.pair_in))
 
 
 def layout_record(sim: C.FireFightSim, b: int) -> dict:

@@ -1,7 +1,8 @@
 """Episode metrics, one definition for every method (paper §2.3 for J and containment; docs/assumptions.md, 'Metric definitions').
 
 Keys are snake_case and carry their unit. Definitions the paper does not give are ours and listed in
-docs/assumptions.md: response time, idle ratio, effective drop, the dynamic containment denominator.
+docs/assumptions.md: response time, idle ratio, effective drop, the dynamic containment denominator,
+separation conflicts counted per encounter.
 """
 
 from __future__ import annotations
@@ -52,9 +53,10 @@ def episode_metrics(sim: C.FireFightSim, b: int = 0) -> dict:
         "effective_drops": int(ei[C.EFFECTIVE]),
         "water_dropped_t": float(ef[C.WATER_DROPPED] / 1000.0),
         "fuel_t": j_cost,
-        "safety_violations": int(ei[C.SEP_VIOL] + ei[C.NOFLY_VIOL]),
-        "separation_violations": int(ei[C.SEP_VIOL]),
-        "nofly_violations": int(ei[C.NOFLY_VIOL]),
+        "separation_conflicts": int(ei[C.SEP_CONFLICTS]),
+        "separation_exposure_s": float(ef[C.SEP_EXPOSURE_S]),
+        "separation_min_km": float(ef[C.SEP_MIN_KM]) if math.isfinite(ef[C.SEP_MIN_KM]) else None,
+        "nofly_entries": int(ei[C.NOFLY_ENTRIES]),
         "refused_commands": int(sim.refusals[b, 1:].sum()),
         "refused_by_reason": {C.REFUSAL_NAMES[r]: int(sim.refusals[b, r])
                               for r in range(1, C.N_REASONS) if sim.refusals[b, r]},

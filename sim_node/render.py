@@ -24,7 +24,7 @@ from sim_node import core as C
 from sim_node.episode import EpisodeResult
 
 STATUS_COLORS = {  # one colour per task; blue = water legs, purple/magenta = fire legs
-    "standby": "0.55", "to_water": "tab:blue", "scooping": "tab:cyan", "to_hotspot": "tab:purple",
+    "standby": "0.55", "waiting_takeoff": "0.35", "to_water": "tab:blue", "scooping": "tab:cyan", "to_hotspot": "tab:purple",
     "at_hotspot": "magenta", "returning": "tab:green", "holding": "tab:olive",
     "failed_returning": "black", "repairing": "tab:brown",
 }

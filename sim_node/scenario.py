@@ -127,6 +127,8 @@ class NoFly(_Section):
 
 class Safety(_Section):
     separation_km: NonNeg
+    takeoffs_per_base_per_step: NonNegInt  # 0 = no limit
+    slot_spacing_km: NonNeg                # 0 = no holding slots: every UAV uses the site point
 
 
 class Objective(_Section):

@@ -45,7 +45,8 @@ def world_message(sim: C.FireFightSim, b: int, outbox: Outbox) -> WorldState:
         uav_target=ui[:, C.TARGET].tolist(), uav_done=(ui[:, C.DONE] != 0).tolist(),
         uav_failed=(ui[:, C.FAILED] != 0).tolist(), uav_at_base=(ui[:, C.AT_BASE] != 0).tolist(),
         uav_at_source=ui[:, C.AT_SOURCE].tolist(), uav_at_hotspot=ui[:, C.AT_HOT].tolist(),
-        uav_status=ui[:, C.STATUS].tolist(), uav_drops=ui[:, C.UAV_DROPS].tolist(),
+        uav_status=ui[:, C.STATUS].tolist(), uav_slot=ui[:, C.SLOT].tolist(),
+        uav_drops=ui[:, C.UAV_DROPS].tolist(),
         hotspot_id=present.tolist(),
         hotspot_x=hf[:, C.HX].tolist(), hotspot_y=hf[:, C.HY].tolist(),
         hotspot_intensity=hf[:, C.INTENSITY].tolist(), hotspot_priority=hi[:, C.PRIORITY].tolist(),
@@ -95,8 +96,10 @@ class WorldView(C.FireFightSim):
         self.sf[0, :, 2] = msg.source_quality
         self.home = np.asarray(msg.uav_home, np.int64)
         self.ui[0, :, C.HOME] = self.home
+        self.ui[0, :, C.SLOT_SITE] = -1  # not sent: only the simulator's slot choice reads it
         self.known[:] = False
         self.known[: self.n_bases + self.n_sources] = True
+        self.known |= self.place_slots(0, self.known[: self.n_fixed_sites])  # the sources' holding slots
         self.fill_site_tables(0, self.known, self.known.copy())
         self.episode_id = msg.episode_id
         self.step_seen = -1
@@ -111,16 +114,15 @@ class WorldView(C.FireFightSim):
         if msg.step < self.step_seen:
             raise ViewError(f"{msg.SCHEMA}: field `$.step` went back from {self.step_seen} to {msg.step}")
         uav_f, uav_i, ids, hot_f, hot_i = _world_arrays(msg)
-        task, target = uav_i[:, 0], uav_i[:, 1]
-        at_source, at_hot = uav_i[:, 5], uav_i[:, 6]
+        n_slots = self.slot_ok.shape[2]
         field, i = _apply_world(self.uf[0], self.ui[0], self.hf[0], self.hi[0], uav_f, uav_i, ids, hot_f, hot_i,
-                                self.home, self.n_sources, self.n_hotspots)
+                                self.home, self.n_sources, self.n_hotspots, n_slots)
         if field >= 0:
             name = _MISFIT_FIELDS[field]
-            value = (ids if field <= 1 else (target if field == 4 else (at_source if field == 2 else at_hot)))[i]
+            value = ids[i] if field <= 1 else uav_i[i, _MISFIT_COLUMN[field]]
             raise ViewError(f"{msg.SCHEMA}: field `$.{name}[{i}]` is {value}, which does not fit "
-                            f"(capacity {self.n_hotspots} hotspots, {self.n_sources} sources; ids unique; "
-                            f"a target matches its task)")
+                            f"(capacity {self.n_hotspots} hotspots, {self.n_sources} sources, {n_slots} "
+                            f"holding slots; ids unique; a target matches its task)")
         hf = self.hf[0]
         site = self.n_bases + self.n_sources + ids
         new = site[~self.known[site]]
@@ -128,7 +130,8 @@ class WorldView(C.FireFightSim):
             self.sites[0, new] = hf[new - self.n_bases - self.n_sources][:, [C.HX, C.HY]]
             fresh = np.zeros_like(self.known)
             fresh[new] = True
-            self.known[new] = True
+            fresh |= self.place_slots(0, fresh[: self.n_fixed_sites])  # and their holding slots
+            self.known |= fresh
             self.fill_site_tables(0, self.known, fresh)
         self.ei[0, C.T] = msg.step
         self.ei[0, C.ENV_DONE] = int(msg.done)
@@ -137,7 +140,8 @@ class WorldView(C.FireFightSim):
 
 # the view's columns each world-state field fills, in _world_arrays' order
 _UAV_F = np.array([C.UX, C.UY, C.FUEL, C.WATER])
-_UAV_I = np.array([C.TASK, C.TARGET, C.DONE, C.FAILED, C.AT_BASE, C.AT_SOURCE, C.AT_HOT, C.STATUS, C.UAV_DROPS])
+_UAV_I = np.array([C.TASK, C.TARGET, C.DONE, C.FAILED, C.AT_BASE, C.AT_SOURCE, C.AT_HOT, C.STATUS, C.UAV_DROPS,
+                   C.SLOT])
 _HOT_F = np.array([C.HX, C.HY, C.INTENSITY])
 _HOT_I = np.array([C.PRIORITY, C.APPEAR_STEP])
 _last_world: list = [None, None]
@@ -150,7 +154,8 @@ def _world_arrays(msg: WorldState):
         _last_world[1] = (
             np.array([msg.uav_x, msg.uav_y, msg.uav_fuel, msg.uav_water], np.float64).T,
             np.array([msg.uav_task, msg.uav_target, msg.uav_done, msg.uav_failed, msg.uav_at_base,
-                      msg.uav_at_source, msg.uav_at_hotspot, msg.uav_status, msg.uav_drops], np.int64).T,
+                      msg.uav_at_source, msg.uav_at_hotspot, msg.uav_status, msg.uav_drops, msg.uav_slot],
+                     np.int64).T,
             np.array(msg.hotspot_id, np.int64),
             np.array([msg.hotspot_x, msg.hotspot_y, msg.hotspot_intensity], np.float64).T.reshape(-1, 3),
             np.array([msg.hotspot_priority, msg.hotspot_appear_step], np.int64).T.reshape(-1, 2))
@@ -158,14 +163,16 @@ def _world_arrays(msg: WorldState):
     return _last_world[1]
 
 
-_MISFIT_FIELDS = ("hotspot_id", "hotspot_id", "uav_at_source", "uav_at_hotspot", "uav_target")
+_MISFIT_FIELDS = ("hotspot_id", "hotspot_id", "uav_at_source", "uav_at_hotspot", "uav_target", "uav_slot")
+_MISFIT_COLUMN = (-1, -1, 5, 6, 1, 9)  # the uav_i column of each UAV field above
 
 
 @njit(cache=True)
-def _apply_world(uf, ui, hf, hi, uav_f, uav_i, ids, hot_f, hot_i, home, n_src, n_hot):
+def _apply_world(uf, ui, hf, hi, uav_f, uav_i, ids, hot_f, hot_i, home, n_src, n_hot, n_slots):
     """Check the message's indices (_first_misfit), and only if they all fit write its arrays into
     the view's (one environment's uf, ui, hf, hi). Returns _first_misfit's (field, index)."""
-    field, i = _first_misfit(ids, uav_i[:, 0], uav_i[:, 1], uav_i[:, 5], uav_i[:, 6], home, n_src, n_hot)
+    field, i = _first_misfit(ids, uav_i[:, 0], uav_i[:, 1], uav_i[:, 5], uav_i[:, 6], uav_i[:, 9], home, n_src,
+                             n_hot, n_slots)
     if field >= 0:
         return field, i
     for u in range(uf.shape[0]):
@@ -185,9 +192,9 @@ def _apply_world(uf, ui, hf, hi, uav_f, uav_i, ids, hot_f, hot_i, home, n_src, n
 
 
 @njit(cache=True)
-def _first_misfit(ids, task, target, at_source, at_hot, home, n_src, n_hot):
+def _first_misfit(ids, task, target, at_source, at_hot, slot, home, n_src, n_hot, n_slots):
     """(field code, index) of the first index the kernels could not follow, or (-1, -1).
-    Codes: 0 hotspot id out of range, 1 repeated, 2 at_source, 3 at_hotspot, 4 target."""
+    Codes: 0 hotspot id out of range, 1 repeated, 2 at_source, 3 at_hotspot, 4 target, 5 slot."""
     seen = np.zeros(n_hot, np.bool_)
     for i in range(ids.shape[0]):
         if ids[i] >= n_hot:
@@ -200,6 +207,8 @@ def _first_misfit(ids, task, target, at_source, at_hot, home, n_src, n_hot):
             return 2, i
         if at_hot[i] >= n_hot:
             return 3, i
+        if slot[i] >= n_slots:
+            return 5, i
         k = task[i]
         if k == C.GOTO_HOTSPOT or k == C.DROP:
             if target[i] < 0 or target[i] >= n_hot or not seen[target[i]]:

@@ -266,7 +266,7 @@ def test_every_builder_writes_exactly_its_features():
         d = np.hypot(view.uf[0, :, C.UX] - view.uf[0, i, C.UX], view.uf[0, :, C.UY] - view.uf[0, i, C.UY])
         d[i] = np.inf
         j = int(np.argsort(d, kind="stable")[1])  # the second-nearest other UAV ends the observation
-        assert buf[caps.ua_obs - 1] == view.ui[0, j, C.STATUS] / 8.0
+        assert buf[caps.ua_obs - 1] == view.ui[0, j, C.STATUS] / C.STATUS_MAX
         assert buf[caps.ua_obs - 3] == pytest.approx((view.uf[0, j, C.UX] - view.uf[0, i, C.UX]) / side)
         checked += 1
     for j in range(env.n_bases):

@@ -111,8 +111,8 @@ def test_astar_greedy_full_episode_on_scale_small():
     assert (sim.hi[0, present, C.FIRST_DROP] >= 0).all()  # each by a drop, not left to burn out
     assert m["drops"] == m["effective_drops"] >= m["hotspots_total"]
     assert m["refused_commands"] == 0
-    assert m["flight_mode"] == "planned" and m["nofly_violations"] == 0
+    assert m["flight_mode"] == "planned" and m["nofly_entries"] == 0
     assert len(sim.layouts[0].polygons) == 6
     direct = run_episode(sc, 0, GreedyPolicy()).metrics
-    assert direct["flight_mode"] == "direct" and direct["nofly_violations"] > 0  # the zones are in the way
+    assert direct["flight_mode"] == "direct" and direct["nofly_entries"] > 0  # the zones are in the way
     assert (sim.uf[0, :, C.FUEL] >= sim.params[C.P_RESERVE]).all()

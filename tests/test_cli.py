@@ -9,7 +9,7 @@ from sim_node.scenario import SUITES
 
 UNIT_KEYS = ["mission_time_min", "response_time_min", "burned_area_km2", "J", "J_time", "J_fire",
              "J_cost", "containment_pct", "idle_ratio", "effective_drops", "water_dropped_t",
-             "fuel_t", "safety_violations", "separation_violations", "nofly_violations",
+             "fuel_t", "separation_conflicts", "separation_exposure_s", "separation_min_km", "nofly_entries",
              "refused_commands"]
 
 
@@ -24,7 +24,7 @@ def test_sim_runs_every_suite(tmp_path, suite, capsys):
     assert len(lines) == m["steps"] + 1  # the layout, then one line per step
     first, last = json.loads(lines[0]), json.loads(lines[-1])
     assert first["kind"] == "layout" and last["step"] == m["steps"]
-    assert m["nofly_violations"] == 0  # the reference flies planned
+    assert m["nofly_entries"] == 0  # the reference flies planned
     assert "mission_time_min" in capsys.readouterr().out
 
 

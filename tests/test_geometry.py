@@ -98,8 +98,8 @@ def test_reference_runs_planned_clean_and_direct_counts_violations():
 
     planned = [run_episode(sc, s, ReferencePolicy()).metrics for s in range(4)]
     direct = [run_episode(sc, s, Direct()).metrics for s in range(4)]
-    assert all(m["nofly_violations"] == 0 for m in planned)
-    assert sum(m["nofly_violations"] for m in direct) > 0
+    assert all(m["nofly_entries"] == 0 for m in planned)
+    assert sum(m["nofly_entries"] for m in direct) > 0
     assert all(m["flight_mode"] == "direct" for m in direct)
     # flying straight through is shorter: less fuel per drop on the same instances
     assert sum(m["fuel_t"] / m["drops"] for m in direct) < sum(m["fuel_t"] / m["drops"] for m in planned)

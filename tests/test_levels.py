@@ -184,6 +184,7 @@ def test_world_view_refuses_messages_that_do_not_fit():
     bad = [
         (dict(hotspot_id=[0, 1, 2, 3, 4, 5, 6, 6]), "$.hotspot_id[7]"),
         (dict(uav_at_source=[7] + [-1] * 9), "$.uav_at_source[0]"),
+        (dict(uav_slot=[-1, 10] + [-1] * 8), "$.uav_slot[1]` is 10"),  # 10 slots per source: 0-9
         (dict(uav_task=[C.GOTO_HOTSPOT] + [-1] * 9, uav_target=[99] + [0] * 9), "$.uav_target[0]"),
         (dict(episode_id="static/2"), "episode"),
         (dict(uav_x=[0.0] * 9), "$.uav_x"),

@@ -48,7 +48,7 @@ def test_floats_survive_json_bit_for_bit(world):
     ("uav", "four", "Expected `int`, got `str` - at `$.uav`"),
     ("target", -3, "Expected `int` >= -1 - at `$.target`"),
     ("schema", "firefight/uav_status", "field `$.schema` is 'firefight/uav_status'"),
-    ("version", 1, "field `$.version` is 1, this build reads 2"),
+    ("version", 2, "field `$.version` is 2, this build reads 3"),
     ("colour", "red", "Object contains unknown field `colour`"),
 ])
 def test_corrupted_command_names_the_field(field, value, expected):

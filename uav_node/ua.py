@@ -3,10 +3,10 @@
 Observation, 3 + 8 + 4*S_u + 3*J = 29 floats at benchmark capacities (positions relative to the UAV,
 in map sides; docs/spaces.md):
   BA command (3):   has a task, task hotspot dx, dy
-  own state (8):    x, y, fuel / F_max, water / C_max, status / 8, at a source, at the task hotspot,
-                    straight distance home
-  per source (4):   dx, dy, quality, is the current flight target   (S_u nearest, by distance)
-  per neighbour (3): dx, dy, status / 8                              (J nearest other UAVs)
+  own state (8):    x, y, fuel / F_max, water / C_max, status / STATUS_MAX, at a source, at the task
+                    hotspot, straight distance home
+  per source (4):   dx, dy, quality, is my source (flying to it or at it)   (S_u nearest, by distance)
+  per neighbour (3): dx, dy, status / STATUS_MAX                   (J nearest other UAVs)
 Heads: a 5-way macro-action head (goto_water, scoop, goto_hotspot, drop, return) and a source head
 of `ua_source_head` slots of which the S_u observed are selectable; the source head counts only
 with goto_water (paper §4.1). Masks come from `core.check_command` on the UA's view, so a masked-in
@@ -89,14 +89,17 @@ def ua_features(b, i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src,
     obs[OWN_Y] = y / side
     obs[OWN_FUEL] = uf[b, i, C.FUEL] / prm[C.P_FUEL_CAP]
     obs[OWN_WATER] = uf[b, i, C.WATER] / prm[C.P_WATER_CAP]
-    obs[OWN_STATUS] = ui[b, i, C.STATUS] / 8.0
+    obs[OWN_STATUS] = ui[b, i, C.STATUS] / C.STATUS_MAX
     obs[OWN_AT_SOURCE] = 1.0 if ui[b, i, C.AT_SOURCE] >= 0 else 0.0
     obs[OWN_AT_TASK] = 1.0 if (task >= 0 and ui[b, i, C.AT_HOT] == task) else 0.0
     obs[OWN_HOME_DIST] = math.hypot(sites[b, home_site, 0] - x, sites[b, home_site, 1] - y) / side
     # sources, nearest first
     o = SRC0
     _nearest(sf[b, :, 0], sf[b, :, 1], -1, x, y, src_slot)
+    # my source: the one I fly to, or the one I am at (at a holding slot, up to a few km off its
+    # point, it need not be the nearest)
     flying_to = ui[b, i, C.TARGET] if (ui[b, i, C.TASK] == C.GOTO_WATER and ui[b, i, C.DONE] == 0) else -1
+    mine = flying_to if flying_to >= 0 else ui[b, i, C.AT_SOURCE]
     for s in range(n_sources_obs):
         k = src_slot[s]
         if k < 0:
@@ -104,7 +107,7 @@ def ua_features(b, i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src,
         obs[o + SRC_W * s + SRC_DX] = (sf[b, k, 0] - x) / side
         obs[o + SRC_W * s + SRC_DY] = (sf[b, k, 1] - y) / side
         obs[o + SRC_W * s + SRC_Q] = sf[b, k, 2]
-        obs[o + SRC_W * s + SRC_TARGET] = 1.0 if k == flying_to else 0.0
+        obs[o + SRC_W * s + SRC_TARGET] = 1.0 if k == mine else 0.0
     # neighbours, nearest first
     o = SRC0 + SRC_W * n_sources_obs
     near = np.empty(n_neigh, np.int64)
@@ -115,7 +118,7 @@ def ua_features(b, i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src,
             continue
         obs[o + NEIGH_W * s + 0] = (uf[b, j, C.UX] - x) / side
         obs[o + NEIGH_W * s + 1] = (uf[b, j, C.UY] - y) / side
-        obs[o + NEIGH_W * s + 2] = ui[b, j, C.STATUS] / 8.0
+        obs[o + NEIGH_W * s + 2] = ui[b, j, C.STATUS] / C.STATUS_MAX
     # masks: exactly what the simulator would accept now
     if ui[b, i, C.FAILED] == 0 and not C.interruptible(b, i, prm, ui, hf):
         # busy: only continuing the running macro-action is accepted (check_command's own rule)
@@ -188,12 +191,15 @@ def scripted_logits(obs: np.ndarray, mask: np.ndarray, n_sources_obs: int) -> np
 
 def _scripted_one(o, m, n_src):
     has_task, tdx, tdy = o[HAS_TASK] > 0, o[TASK_DX], o[TASK_DY]
-    water, status = o[OWN_WATER], round(o[OWN_STATUS] * 8)
+    water, status = o[OWN_WATER], round(o[OWN_STATUS] * C.STATUS_MAX)
     at_source, at_task = o[OWN_AT_SOURCE] > 0, o[OWN_AT_TASK] > 0
     src = o[SRC0:SRC0 + SRC_W * n_src].reshape(n_src, SRC_W)
     src_ok = m[N_MACRO:N_MACRO + n_src]
     if not m[:N_MACRO].any():
         return -1, 0
+    if status == C.ST_WAITING_TAKEOFF:  # a flight accepted, waiting to take off: only continuing is open
+        macro = int(np.flatnonzero(m[:N_MACRO])[0])
+        return macro, (int(np.flatnonzero(src_ok)[0]) if macro == H_GOTO_WATER else 0)
     if status in (C.ST_TO_WATER, C.ST_SCOOPING, C.ST_RETURNING, C.ST_TO_HOTSPOT):  # keep at it
         if status == C.ST_TO_WATER:
             cur = np.flatnonzero(src[:, SRC_TARGET] > 0)
@@ -218,7 +224,7 @@ def _scripted_one(o, m, n_src):
     if has_task and water > 0 and not m[H_GOTO_HOTSPOT] and m[H_RETURN]:
         return H_RETURN, 0  # loaded but the task is out of reach (fuel): refuel at home, then go
     if at_source and water > 0 and m[H_GOTO_WATER]:
-        near = np.flatnonzero(np.isclose(np.hypot(src[:, SRC_DX], src[:, SRC_DY]), 0.0) & src_ok)
+        near = np.flatnonzero((src[:, SRC_TARGET] > 0) & src_ok)
         if near.size:
             return H_GOTO_WATER, int(near[0])  # loaded and waiting for a (free) task: hold at the lake
     return H_RETURN, 0  # nothing useful to do: go home (standby at base)

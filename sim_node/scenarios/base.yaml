@@ -81,7 +81,9 @@ nofly:
   site_clearance_km: 2          # assumed: no obstacle within this of a base, source or hotspot
 
 safety:
-  separation_km: 1              # paper §2.4 (D_safe)
+  separation_km: 1              # paper §2.4 (D_safe); counted per encounter (docs/assumptions.md, 'Separation')
+  takeoffs_per_base_per_step: 1 # assumed: staggered departures; one step's flight (1.39 km) > D_safe; 0 = no limit
+  slot_spacing_km: 1.1          # assumed: holding slots at sources and hotspots, D_safe + 10 %; 0 = no slots
 
 objective:
   w_time: 0.4                   # paper §2.3 (AHP weights)
