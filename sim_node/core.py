@@ -619,14 +619,18 @@ def pair_conflicts(tr_i, n_i, tr_j, n_j, t_end, sep2, was_in):
 
 
 @njit(cache=True)
-def _count_separation(b, prm, ef, ei, so, sof, sep, n_uav, box):
+def _count_separation(b, prm, ef, ei, so, sof, sep, n_uav, box, order, was_in):
     """Separation conflicts of this step between UAVs airborne at the same times (docs/simulator.md,
     'Separation'): encounters begun, exposure (pair-seconds within D_safe), closest approach.
-    `box` (N, 4) is scratch for each track's bounding box."""
+    Only pairs whose tracks' bounding boxes come within D_safe can meet; they are found by sorting
+    the boxes along x (sweep and prune). `box` (N, 4), `order` (N) and `was_in` (N, N) are scratch."""
     d_safe = prm[P_SEP]
     sep2 = d_safe * d_safe
     dt = prm[P_DT]
+    n_air = 0
     for i in range(n_uav):
+        if sep.air_to[b, i] < 0.0:  # not airborne in this step: in no conflict
+            continue
         x0 = x1 = sep.track[b, i, 0, 1]
         y0 = y1 = sep.track[b, i, 0, 2]
         for k in range(1, sep.track_n[b, i]):
@@ -635,28 +639,36 @@ def _count_separation(b, prm, ef, ei, so, sof, sep, n_uav, box):
             y0 = min(y0, sep.track[b, i, k, 2])
             y1 = max(y1, sep.track[b, i, k, 2])
         box[i, 0], box[i, 1], box[i, 2], box[i, 3] = x0, x1, y0, y1
-    sep.pair_new[b] = 0
-    sep.pair_min[b] = math.inf
-    sep.pair_exp[b] = 0.0
+        a = n_air  # insertion sort of the airborne UAVs by the left edge of their box
+        while a > 0 and box[order[a - 1], 0] > x0:
+            order[a] = order[a - 1]
+            a -= 1
+        order[a] = i
+        n_air += 1
     for i in range(n_uav):
-        if sep.air_to[b, i] < 0.0:  # not airborne in this step: no pair of it is in conflict
-            for j in range(n_uav):
-                sep.pair_in[b, min(i, j), max(i, j)] = 0
-            continue
         for j in range(i + 1, n_uav):
-            t_end = min(sep.air_to[b, i], sep.air_to[b, j])
-            # not both airborne at any time, or their tracks' boxes D_safe apart: cannot meet
-            gx = max(0.0, box[j, 0] - box[i, 1], box[i, 0] - box[j, 1])
-            gy = max(0.0, box[j, 2] - box[i, 3], box[i, 2] - box[j, 3])
-            if t_end < 0.0 or gx * gx + gy * gy >= sep2:
-                sep.pair_in[b, i, j] = 0
+            was_in[i, j] = sep.pair_in[b, i, j]
+            sep.pair_in[b, i, j] = 0  # an encounter goes on only for the pairs found within D_safe below
+            sep.pair_new[b, i, j] = 0
+            sep.pair_min[b, i, j] = math.inf
+            sep.pair_exp[b, i, j] = 0.0
+    for a in range(n_air):
+        p = order[a]
+        for c in range(a + 1, n_air):
+            q = order[c]
+            if box[q, 0] - box[p, 1] >= d_safe:  # this and every later box start too far right
+                break
+            gx = max(0.0, box[q, 0] - box[p, 1], box[p, 0] - box[q, 1])
+            gy = max(0.0, box[q, 2] - box[p, 3], box[p, 2] - box[q, 3])
+            if gx * gx + gy * gy >= sep2:
                 continue
+            i, j = min(p, q), max(p, q)
+            t_end = min(sep.air_to[b, i], sep.air_to[b, j])
             new, exposure, dmin2, inside, ex, ey = pair_conflicts(
                 sep.track[b, i], sep.track_n[b, i], sep.track[b, j], sep.track_n[b, j], t_end, sep2,
-                sep.pair_in[b, i, j] != 0)
+                was_in[i, j] != 0)
             # an encounter ends when the pair is D or more apart, or when one of them lands
             sep.pair_in[b, i, j] = 1 if (inside and t_end >= dt) else 0
-            ef[b, SEP_EXPOSURE_S] += exposure
             sep.pair_exp[b, i, j] = exposure
             if dmin2 < math.inf:
                 d = math.sqrt(dmin2)
@@ -669,6 +681,10 @@ def _count_separation(b, prm, ef, ei, so, sof, sep, n_uav, box):
                 ei[b, SEP_CONFLICTS] += new
                 so[b, i, SO_SEP] += new
                 so[b, j, SO_SEP] += new
+    for i in range(n_uav):  # summed in pair order, so the total does not depend on the sweep's order
+        for j in range(i + 1, n_uav):
+            if sep.pair_exp[b, i, j] != 0.0:
+                ef[b, SEP_EXPOSURE_S] += sep.pair_exp[b, i, j]
 
 
 @njit(cache=True)
@@ -705,6 +721,8 @@ def step_kernel(commands, prm, uf, ui, hf, hi, sf, ef, ei, refusals, so, sof, ge
     tmp = np.zeros((wp.shape[2], 2))
     launch = np.zeros(n_uav, np.bool_)
     box = np.zeros((n_uav, 4))
+    order = np.zeros(n_uav, np.int64)
+    was_in = np.zeros((n_uav, n_uav), np.int64)
     for b in range(n_env):
         if ei[b, ENV_DONE] != 0:
             continue
@@ -895,7 +913,7 @@ def step_kernel(commands, prm, uf, ui, hf, hi, sf, ef, ei, refusals, so, sof, ge
                 ei[b, OP_STEPS] += 1
                 if ui[b, i, STATUS] == ST_STANDBY:
                     ei[b, IDLE_STEPS] += 1
-        _count_separation(b, prm, ef, ei, so, sof, sep, n_uav, box)
+        _count_separation(b, prm, ef, ei, so, sof, sep, n_uav, box, order, was_in)
         for i in range(n_uav):
             ei[b, NOFLY_ENTRIES] += so[b, i, SO_NOFLY]
 

@@ -229,3 +229,45 @@ def test_without_staggering_uavs_of_one_base_fly_together(tmp_path, limit, confl
         step(sim)
     assert episode_metrics(sim)["separation_conflicts"] == conflicts
 
+
+
+def test_the_sweep_finds_every_pair_that_all_pairs_would(tmp_path):
+    """`_count_separation` prunes pairs by sorting the tracks' boxes along x; on random tracks of
+    many UAVs packed into a few km (some on the ground, some in encounters from the last step) its
+    counts, exposure, closest approach and per-pair state equal those of every pair checked."""
+    sc = tiny(tmp_path, n_uav=16)
+    sim = sim_on(sc, layout(sc, [[0, 0]], [[50, 50]], [[90, 10]], [3000.0]))
+    sep, prm, n = sim.sep, sim.params, 16
+    sep2, dt = prm[C.P_SEP] ** 2, prm[C.P_DT]
+    rng = np.random.default_rng(7)
+    for trial in range(200):
+        was = np.triu(rng.integers(0, 2, (n, n)), 1)
+        sep.pair_in[0] = was
+        for i in range(n):
+            k = int(rng.integers(1, 5))
+            t = np.sort(rng.uniform(0, dt, k - 1))
+            xy = np.cumsum(rng.uniform(-1.0, 1.0, (k, 2)), axis=0) + rng.uniform(0, 6, 2)
+            sep.track[0, i, :k, 0] = np.concatenate([[0.0], t])
+            sep.track[0, i, :k, 1:] = xy
+            sep.track_n[0, i] = k
+            sep.air_to[0, i] = rng.choice([-1.0, dt, rng.uniform(0, dt)])
+        sim.ef[0, C.SEP_EXPOSURE_S], sim.ef[0, C.SEP_MIN_KM], sim.ei[0, C.SEP_CONFLICTS] = 0.0, np.inf, 0
+        C._count_separation(0, prm, sim.ef, sim.ei, sim.so, sim.sof, sep, n, np.zeros((n, 4)),
+                            np.zeros(n, np.int64), np.zeros((n, n), np.int64))
+        conflicts, exposure, dmin, pair_in = 0, 0.0, math.inf, np.zeros((n, n), np.int64)
+        for i in range(n):
+            for j in range(i + 1, n):
+                t_end = min(sep.air_to[0, i], sep.air_to[0, j])
+                if t_end < 0:
+                    continue
+                new, e, d2, inside, _, _ = C.pair_conflicts(sep.track[0, i], sep.track_n[0, i],
+                                                            sep.track[0, j], sep.track_n[0, j],
+                                                            t_end, sep2, was[i, j] != 0)
+                conflicts += new
+                exposure += e
+                dmin = min(dmin, math.sqrt(d2))
+                pair_in[i, j] = inside and t_end >= dt
+        assert sim.ei[0, C.SEP_CONFLICTS] == conflicts, trial
+        assert sim.ef[0, C.SEP_EXPOSURE_S] == exposure, trial  # summed in the same pair order
+        assert sim.ef[0, C.SEP_MIN_KM] == dmin, trial
+        assert (sep.pair_in[0] == pair_in).all(), trial
