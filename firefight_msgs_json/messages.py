@@ -16,8 +16,11 @@ from typing import Annotated, ClassVar
 
 import msgspec
 
-VERSION = 3  # 2: BaTask carries the drop count at tasking; a BaSummary at every BA decision
-# 3: UAV status `waiting_takeoff` (staggered departures) and WorldState.uav_slot (holding slots)
+VERSION = 4  # 2: BaTask carries the drop count at tasking; a BaSummary at every BA decision
+#             3: UavStatus echoes the task in force with its drop count at tasking (a restarted base
+#                takes its UAVs' tasks back from their latest status: docs/interfaces.md, 'Restarts')
+#             4: UAV status `waiting_takeoff` (staggered departures; the codes after it move up by
+#                one) and WorldState.uav_holding_slot (holding slots), both of the separation rules
 
 # UAV status codes, in mission order; failed states last (the scripted CCA counts codes below
 # `failed_returning` as working). The simulator (sim_node/core.py) and the observations
@@ -82,7 +85,7 @@ class WorldState(Envelope, kw_only=True):
     uav_at_source: list[Index]
     uav_at_hotspot: list[Index]
     uav_status: list[Annotated[int, msgspec.Meta(ge=0, le=UAV_STATUS_MAX)]]
-    uav_slot: list[Index]  # holding slot at the site of its macro-action (docs/simulator.md), -1 none
+    uav_holding_slot: list[Index]  # holding slot at the site of its macro-action (docs/simulator.md), -1 none
     uav_drops: list[NonNegInt]
     hotspot_id: list[NonNegInt]
     hotspot_x: list[float]
@@ -124,7 +127,9 @@ class UavCommand(Envelope, kw_only=True):
 
 
 class UavStatus(Envelope, kw_only=True):
-    """UAV -> its base, every step: what it is doing and what it has left."""
+    """UAV -> its base, every step: what it is doing and what it has left, and the task it holds
+    (`hotspot`, -1 none) with the drop count its base gave it with (`drops_at_tasking`), so the
+    latest status alone gives a restarted base its UAV's task back."""
     SCHEMA: ClassVar[str] = "firefight/uav_status"
     episode_id: str
     uav: NonNegInt
@@ -133,6 +138,7 @@ class UavStatus(Envelope, kw_only=True):
     fuel_kg: Annotated[float, msgspec.Meta(ge=0)]
     water_kg: Annotated[float, msgspec.Meta(ge=0)]
     hotspot: Index
+    drops_at_tasking: NonNegInt
 
 
 class BaSummary(Envelope, kw_only=True):
@@ -187,7 +193,7 @@ def _check_lengths(msg) -> None:
     groups = {
         WorldState: (("uav_x", "uav_y", "uav_fuel", "uav_water", "uav_task", "uav_target", "uav_done",
                       "uav_failed", "uav_at_base", "uav_at_source", "uav_at_hotspot", "uav_status",
-                      "uav_slot", "uav_drops"),
+                      "uav_holding_slot", "uav_drops"),
                      ("hotspot_id", "hotspot_x", "hotspot_y", "hotspot_intensity", "hotspot_priority",
                       "hotspot_appear_step")),
         CcaAssignment: (("hotspot_id", "base"),),

@@ -45,7 +45,7 @@ def world_message(sim: C.FireFightSim, b: int, outbox: Outbox) -> WorldState:
         uav_target=ui[:, C.TARGET].tolist(), uav_done=(ui[:, C.DONE] != 0).tolist(),
         uav_failed=(ui[:, C.FAILED] != 0).tolist(), uav_at_base=(ui[:, C.AT_BASE] != 0).tolist(),
         uav_at_source=ui[:, C.AT_SOURCE].tolist(), uav_at_hotspot=ui[:, C.AT_HOT].tolist(),
-        uav_status=ui[:, C.STATUS].tolist(), uav_slot=ui[:, C.SLOT].tolist(),
+        uav_status=ui[:, C.STATUS].tolist(), uav_holding_slot=ui[:, C.SLOT].tolist(),
         uav_drops=ui[:, C.UAV_DROPS].tolist(),
         hotspot_id=present.tolist(),
         hotspot_x=hf[:, C.HX].tolist(), hotspot_y=hf[:, C.HY].tolist(),
@@ -154,7 +154,7 @@ def _world_arrays(msg: WorldState):
         _last_world[1] = (
             np.array([msg.uav_x, msg.uav_y, msg.uav_fuel, msg.uav_water], np.float64).T,
             np.array([msg.uav_task, msg.uav_target, msg.uav_done, msg.uav_failed, msg.uav_at_base,
-                      msg.uav_at_source, msg.uav_at_hotspot, msg.uav_status, msg.uav_drops, msg.uav_slot],
+                      msg.uav_at_source, msg.uav_at_hotspot, msg.uav_status, msg.uav_drops, msg.uav_holding_slot],
                      np.int64).T,
             np.array(msg.hotspot_id, np.int64),
             np.array([msg.hotspot_x, msg.hotspot_y, msg.hotspot_intensity], np.float64).T.reshape(-1, 3),
@@ -163,7 +163,7 @@ def _world_arrays(msg: WorldState):
     return _last_world[1]
 
 
-_MISFIT_FIELDS = ("hotspot_id", "hotspot_id", "uav_at_source", "uav_at_hotspot", "uav_target", "uav_slot")
+_MISFIT_FIELDS = ("hotspot_id", "hotspot_id", "uav_at_source", "uav_at_hotspot", "uav_target", "uav_holding_slot")
 _MISFIT_COLUMN = (-1, -1, 5, 6, 1, 9)  # the uav_i column of each UAV field above
 
 

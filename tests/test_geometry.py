@@ -90,7 +90,7 @@ def test_direct_flight_counts_each_entry():
     assert geometry.count_nofly_entries(raster, cell, 1.0, 1.0, 9.0, 1.0, False) == (0, False)
 
 
-def test_reference_runs_planned_clean_and_direct_counts_violations():
+def test_reference_runs_planned_clean_and_direct_counts_nofly_entries():
     sc = load_scenario("static")
 
     class Direct(ReferencePolicy):

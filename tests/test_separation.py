@@ -271,3 +271,11 @@ def test_the_sweep_finds_every_pair_that_all_pairs_would(tmp_path):
         assert sim.ef[0, C.SEP_EXPOSURE_S] == exposure, trial  # summed in the same pair order
         assert sim.ef[0, C.SEP_MIN_KM] == dmin, trial
         assert (sep.pair_in[0] == pair_in).all(), trial
+
+
+def test_a_hotspot_has_a_holding_slot_for_each_uav_that_may_hold_it(tmp_path):
+    """Fixed rule: max_uavs_per_hotspot slots. By intensity: the limit at the largest start or
+    arrival intensity, ceil((4200 - 100) / (0.8 x 3000)) = 2. Slots off: none."""
+    assert C.hotspot_slots(tiny(tmp_path, hotspots={"max_uavs_per_hotspot": 3})) == 3
+    assert C.hotspot_slots(tiny(tmp_path, n_uav=4, hotspots={"uavs_per_hotspot_rule": "by_intensity"})) == 2
+    assert C.hotspot_slots(tiny(tmp_path, safety={"slot_spacing_km": 0.0})) == 0
