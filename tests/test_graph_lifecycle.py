@@ -20,6 +20,7 @@ pytest.importorskip("rclpy")
 pytest.importorskip("torch")
 
 from firefight.cli import main as firefight  # noqa: E402
+from firefight_msgs_json import VERSION  # noqa: E402
 from firefight_ros.graph import Graph, GraphConfig  # noqa: E402
 from rosgraph import (EQUIVALENCE_TIMEOUT_S, REPO, Watcher, domain_for, env_for, processes_with,  # noqa: E402
                       run_graph, wait_for)
@@ -172,9 +173,10 @@ def test_bad_messages_never_crash_a_running_node_nor_change_its_state(tmp_path, 
     from evaluation.methods import make_method
     from firefight_ros.qos import profile
     from firefight_msgs_json.topics import TASK_QOS
-    # a whole static episode (~260 steps): time for the test's own participant to match and inject
-    expected = make_method("scripted", load_scenario("static")).run(2).metrics
-    graph = Graph(GraphConfig(suite="static", seed=2, composed=True, domain_id=domain_id,
+    # a whole static episode (seed 5: 252 steps): time for the test's own participant to match and
+    # inject (seed 2, used before, ends after 122 steps under the separation rules: too soon for it)
+    expected = make_method("scripted", load_scenario("static")).run(5).metrics
+    graph = Graph(GraphConfig(suite="static", seed=5, composed=True, domain_id=domain_id,
                               lockstep_timeout_s=EQUIVALENCE_TIMEOUT_S, run_dir=str(tmp_path / "run")))
     watch = Watcher(domain_id)
     ctx = rclpy.Context()
@@ -183,20 +185,21 @@ def test_bad_messages_never_crash_a_running_node_nor_change_its_state(tmp_path, 
     topics = ["/firefight/uav_3/task", "/firefight/ba_1/summary", "/firefight/cca/assignment",
               "/firefight/uav_5/command", "/firefight/uav_4/status", "/firefight/world_state"]
     pubs = {t: node.create_publisher(String, t, profile(TASK_QOS)) for t in topics}
-    env = {"schema": "firefight/ba_task", "version": 3, "sender": "ba_0", "boot_id": 1, "seq": 1, "step": 3}
+    # this build's version, so each message is refused for what the test corrupts (the status below: an old version)
+    env = {"schema": "firefight/ba_task", "version": VERSION, "sender": "ba_0", "boot_id": 1, "seq": 1, "step": 3}
     bad = {
         "/firefight/uav_3/task": ['{"schema": "firefight/ba_task", "version"',
-                                  json.dumps({**env, "episode_id": "static/2", "base": 0, "uav": 3, "hotspot": 99,
+                                  json.dumps({**env, "episode_id": "static/5", "base": 0, "uav": 3, "hotspot": 99,
                                               "drops_at_tasking": 0, "sender": "ba_9", "boot_id": 10**18})],
         "/firefight/ba_1/summary": [json.dumps({**env, "schema": "firefight/ba_summary"})],
         "/firefight/cca/assignment": [json.dumps({**env, "schema": "firefight/cca_assignment", "sender": "cca",
-                                                  "episode_id": "static/2", "hotspot_id": [0, 1], "base": [0, 0]}),
+                                                  "episode_id": "static/5", "hotspot_id": [0, 1], "base": [0, 0]}),
                                       json.dumps({**env, "schema": "firefight/cca_assignment", "sender": "cca",
-                                                  "boot_id": 10**18, "episode_id": "static/2", "hotspot_id": [0, 1],
+                                                  "boot_id": 10**18, "episode_id": "static/5", "hotspot_id": [0, 1],
                                                   "base": [7, 0]})],
         "/firefight/uav_5/command": ["not json", json.dumps({**env, "schema": "firefight/uav_command"})],
         "/firefight/uav_4/status": [json.dumps({**env, "schema": "firefight/uav_status", "version": 1, "sender": "uav_4",
-                                                "episode_id": "static/2", "uav": 4, "base": 1, "status": 0,
+                                                "episode_id": "static/5", "uav": 4, "base": 1, "status": 0,
                                                 "fuel_kg": 1.0, "water_kg": 0.0, "hotspot": -1,
                                                 "drops_at_tasking": 0})],
         "/firefight/world_state": ['{"schema": "firefight/world_state", "uav_x": [NaN]}'],
@@ -206,9 +209,13 @@ def test_bad_messages_never_crash_a_running_node_nor_change_its_state(tmp_path, 
         wait_for(lambda: watch.step >= 5, 120, "the episode under way")
         assert watch.step < 150
         wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs.values()), 30, "the intruder matched")
-        for topic, payloads in bad.items():
-            for text in payloads:
-                pubs[topic].publish(String(data=text))
+        # a topic keeps one message (depth 1): two written back to back can reach the reader as
+        # the second alone, so each topic's second payload goes out a moment after its first
+        for round_ in range(max(len(p) for p in bad.values())):
+            for topic, payloads in bad.items():
+                if round_ < len(payloads):
+                    pubs[topic].publish(String(data=payloads[round_]))
+            time.sleep(0.5)
         result = graph.wait(300)
     finally:
         watch.close()
