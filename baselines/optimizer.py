@@ -109,7 +109,11 @@ def leg(inst: PC.PlanInstance, a: int, k: int, loaded: bool) -> tuple[float, int
     s = inst.via[a, k]
     if s < 0:
         return math.inf, 1 << 30
-    return inst.dist[a, s] + inst.dist[s, h], int(inst.steps[a, s]) + scoop + int(inst.steps[s, h]) + 1
+    # the reload is at a holding slot on the source's ring: the executor's fuel check adds the ring's
+    # diameter for it (the simulator's sortie rule), so the route's fuel does too; its steps are the
+    # source point's (within a step of the slot's)
+    ring = inst.prm[PC.M_SRC_RING2]
+    return inst.dist[a, s] + ring + inst.dist[s, h], int(inst.steps[a, s]) + scoop + int(inst.steps[s, h]) + 1
 
 
 class _RollingPolicy:

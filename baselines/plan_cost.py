@@ -11,7 +11,14 @@ in the simulator:
     a task no sortie from base can afford is dropped;
   - at most `max_uavs_per_hotspot` UAVs hold a hotspot (from take-off to the drop); a UAV whose
     next hotspot is held waits where it is;
-  - a task whose hotspot is already out is skipped; a UAV with no task left holds where it is.
+  - a task whose hotspot is already out is skipped; a UAV with no task left holds where it is;
+  - the separation rules (docs/simulator.md, 'Separation'): a flight from a base takes off in the
+    base's next free take-off slot (`takeoffs_per_base_per_step`, first come first served, as the
+    simulator queues them); a flight to a source goes to the free holding slot on its ring nearest
+    to the UAV (the simulator's choice), held until the UAV's next flight; the fuel checks add the
+    ring's diameter (2 R) as the simulator's sortie rule does. Ring slots over a hotspot (more than
+    one UAV per hotspot) are not modelled: the model flies to the hotspot point, so it is exact
+    only with one holding slot per hotspot (the default `max_uavs_per_hotspot: 1`).
 
 Distances follow the environment's flight mode: straight lines for direct flight (the GA), the
 simulator's shortest paths around the no-fly zones for planned flight (the optimiser's executor).
@@ -23,7 +30,8 @@ the start of that step and are taken in UAV index order, as the simulator proces
 
 Intensity between drops grows by its expectation per step, `1 + (growth - 1) p`, with p the spread
 probability at the suite's mean wind (the fluctuation is zero-mean and p is linear in the wind); a
-drop takes `eta * water` off. With spread off the model is exact (tested against the simulator).
+drop takes `eta * water` off. With spread off the model is exact (tested against the simulator,
+with the separation rules on and off).
 
 Over the plan horizon (`plan_horizon_min`, or until every hotspot is out) the model returns the
 three J components of paper §2.3 as the episode would accrue them from now: time (min), fire
@@ -48,8 +56,8 @@ NEVER = 1 << 40  # a step that never comes
 # model parameters packed into one float array (M_*)
 (M_STEP_KM, M_FUEL_PER_KM, M_RESERVE, M_FUEL_CAP, M_WATER_CAP, M_SCOOP_PER_STEP, M_ETA, M_I_SAFE,
  M_GROWTH, M_HORIZON, M_MAX_PER_HOT, M_RESIDUAL, M_NORM, M_DT_MIN, M_W_TIME, M_W_FIRE,
- M_W_COST, M_GROWTH2) = range(18)
-N_MODEL_PARAMS = 18
+ M_W_COST, M_GROWTH2, M_TAKEOFFS, M_SRC_RING2, M_HOT_RING2) = range(21)
+N_MODEL_PARAMS = 21
 
 # columns of a plan's result
 R_TIME_MIN, R_FIRE, R_FUEL_T, R_J = range(4)
@@ -62,7 +70,8 @@ class PlanInstance(NamedTuple):
     """Everything the model needs about one environment at one decision, as arrays.
 
     Points are the places a UAV can be when it decides: each UAV's start point (where it will be
-    when its running macro-action ends), the hotspots, the bases, the sources, in that order."""
+    when its running macro-action ends), the hotspots, the bases, the sources, then the sources'
+    usable holding slots, in that order."""
     prm: np.ndarray         # (N_MODEL_PARAMS,)
     dist: np.ndarray        # (P, P) km between points
     steps: np.ndarray       # (P, P) steps a flight between them takes
@@ -71,7 +80,7 @@ class PlanInstance(NamedTuple):
     hot_i: np.ndarray       # (K,) intensity now
     hot_ids: np.ndarray     # (K,) the simulator's hotspot index
     hot_priority: np.ndarray  # (K,) priority 1..10 (the optimiser's skip penalty)
-    is_source: np.ndarray   # (P,) bool
+    is_source: np.ndarray   # (P,) bool: a usable source or one of its holding slots (a UAV there scoops)
     uav_ready: np.ndarray   # (N,) step (from now) of the UAV's next decision
     uav_point: np.ndarray   # (N,) point where it decides next
     uav_fuel: np.ndarray    # (N,) fuel then
@@ -80,6 +89,12 @@ class PlanInstance(NamedTuple):
     uav_commit: np.ndarray  # (N,) hotspot (model index) it is committed to drop on at uav_ready, -1 none
     uav_ok: np.ndarray      # (N,) bool: operational (a failed UAV takes no task)
     uav_flying: np.ndarray  # (N,) km left of the flight under way now (its fuel is burnt in the window)
+    xy: np.ndarray          # (P, 2) where each point is (the nearest free slot is chosen by straight km)
+    slot_point: np.ndarray  # (P, Q) a source point's usable holding slots (point indices), -1 elsewhere
+    uav_slot: np.ndarray    # (N,) the slot point a UAV holds now, -1 none
+    uav_takeoff: np.ndarray  # (N,) step (from now) its flight under way leaves the ground (0: airborne)
+    base_last: np.ndarray   # (P,) a base point's last take-off step already queued (-1 none)
+    base_count: np.ndarray  # (P,) take-offs queued at that step
     start_t: int            # the simulator step of the decision
 
 
@@ -143,6 +158,7 @@ def plan_instance(sim: C.FireFightSim, b: int, horizon_min: float) -> PlanInstan
     usable = np.flatnonzero(sim.sf[b, :, 2] >= prm[C.P_Q_THRESH])
 
     ready = np.zeros(n, np.int64)
+    takeoff = np.zeros(n, np.int64)
     flying = np.zeros(n)
     start = uf[:, [C.UX, C.UY]].copy()
     fuel = uf[:, C.FUEL].copy()
@@ -156,7 +172,7 @@ def plan_instance(sim: C.FireFightSim, b: int, horizon_min: float) -> PlanInstan
                 wps = sim.wp[b, i, ui[i, C.WP_I]:ui[i, C.WP_N]]
                 legs = np.diff(np.vstack([uf[i, [C.UX, C.UY]], wps]), axis=0)
                 left = float(np.hypot(legs[:, 0], legs[:, 1]).sum())
-                ready[i] = flight_steps(left, step_km)
+                ready[i] = flight_steps(left, step_km)  # plus its wait for take-off, below
                 flying[i] = left
                 start[i] = wps[-1]
                 fuel[i] -= prm[C.P_FUEL_PER_KM] * left
@@ -170,18 +186,56 @@ def plan_instance(sim: C.FireFightSim, b: int, horizon_min: float) -> PlanInstan
         elif (task == C.GOTO_HOTSPOT and ui[i, C.AT_HOT] == ui[i, C.TARGET] and water[i] > 0
               and model_of[ui[i, C.TARGET]] >= 0):
             commit[i] = model_of[ui[i, C.TARGET]]  # arrived loaded: it drops now
+    # UAVs waiting at their base for a take-off slot leave in the simulator's order: by the step
+    # their flight was accepted, then index, `takeoffs_per_base_per_step` per step
+    limit = int(prm[C.P_TAKEOFFS])
+    base_last = np.full(sim.n_bases, -1, np.int64)
+    base_count = np.zeros(sim.n_bases, np.int64)
+    # (one whose hotspot went out while it waited is re-decided now; the simulator would keep its
+    # place in the queue, the model queues it anew: the one case the model does not follow)
+    waiting = [i for i in range(n) if ui[i, C.AT_BASE] != 0 and ui[i, C.DONE] == 0
+               and ui[i, C.TASK] in (C.GOTO_WATER, C.GOTO_HOTSPOT) and not C.interruptible(b, i, prm, sim.ui, sim.hf)]
+    if limit > 0:
+        for i in sorted(waiting, key=lambda i: (ui[i, C.READY_STEP], i)):
+            j = ui[i, C.HOME]
+            takeoff[i] = base_count[j] // limit
+            base_count[j] += 1
+        for j in range(sim.n_bases):
+            if base_count[j]:
+                base_last[j], base_count[j] = (base_count[j] - 1) // limit, (base_count[j] - 1) % limit + 1
+    ready += takeoff
     bases = sim.sites[b, :sim.n_bases]
     sources = sim.sf[b, :, :2]
-    xy = np.vstack([start, hf[hot_ids][:, [C.HX, C.HY]], bases, sources])
+    src_site = sim.n_bases + usable  # the usable sources' site indices, and their usable slots' sites
+    slot_sites = [[int(sim.slot_site[b, s, q]) for q in range(sim.slot_site.shape[2])
+                   if sim.slot_ok[b, s, q] and sim.slot_site[b, s, q] != s] for s in src_site]
+    n_slot = sum(len(r) for r in slot_sites)
+    slot_xy = sim.sites[b, [a for r in slot_sites for a in r]].reshape(n_slot, 2)
+    xy = np.vstack([start, hf[hot_ids][:, [C.HX, C.HY]], bases, sources, slot_xy])
     dist, steps = point_distances(xy, step_km)
     hot_point = n + np.arange(k_n)
     base0 = n + k_n
     src0 = base0 + sim.n_bases
+    slot0 = src0 + sim.n_sources
+    point_of_site = {}  # slot site -> its point
+    slot_point = np.full((len(xy), max([1] + [len(r) for r in slot_sites])), -1, np.int64)
+    c = slot0
+    for s, r in zip(usable, slot_sites):
+        for q, a in enumerate(r):
+            slot_point[src0 + s, q] = c
+            point_of_site[a] = c
+            c += 1
+    held = np.full(n, -1, np.int64)
+    for i in range(n):  # the source slots held now (a slot is held from the flight there to the next flight)
+        site, q = ui[i, C.SLOT_SITE], ui[i, C.SLOT]
+        if q >= 0 and sim.n_bases <= site < sim.n_bases + sim.n_sources:
+            held[i] = point_of_site.get(int(sim.slot_site[b, site, q]), -1)
     if sim.ei[b, C.PLANNED]:  # planned flight: shortest paths around the no-fly zones
-        dist, steps = _planned_distances(sim, b, xy, hot_ids, n)
+        dist, steps = _planned_distances(sim, b, xy, hot_ids, n, held, point_of_site)
     src_points = src0 + usable
     is_source = np.zeros(len(xy), bool)
     is_source[src_points] = True
+    is_source[slot0:] = True
     # a UAV that will decide at its base or at a source decides at that site's point, so the model
     # knows it is there (to refuel-or-drop a task, to scoop) exactly when the executor does
     point = np.arange(n)
@@ -190,10 +244,13 @@ def plan_instance(sim: C.FireFightSim, b: int, horizon_min: float) -> PlanInstan
         if (ui[i, C.AT_BASE] != 0 and not running) or (running and ui[i, C.TASK] == C.RETURN):
             point[i] = base0 + ui[i, C.HOME]
         elif running and ui[i, C.TASK] == C.GOTO_WATER:
-            point[i] = src0 + ui[i, C.TARGET]
+            point[i] = held[i] if held[i] >= 0 else src0 + ui[i, C.TARGET]
         elif ui[i, C.AT_SOURCE] >= 0:
-            point[i] = src0 + ui[i, C.AT_SOURCE]
+            point[i] = held[i] if held[i] >= 0 else src0 + ui[i, C.AT_SOURCE]
     via = best_sources(dist, hot_point, src_points)
+    base_last_p = np.full(len(xy), -1, np.int64)
+    base_count_p = np.zeros(len(xy), np.int64)
+    base_last_p[base0:src0], base_count_p[base0:src0] = base_last, base_count
 
     m = np.zeros(N_MODEL_PARAMS)
     m[M_STEP_KM] = step_km
@@ -211,29 +268,36 @@ def plan_instance(sim: C.FireFightSim, b: int, horizon_min: float) -> PlanInstan
     m[M_NORM] = max(1.0, sim.ef[b, C.INIT_I])
     m[M_DT_MIN] = prm[C.P_DT] / 60.0
     m[M_W_TIME], m[M_W_FIRE], m[M_W_COST] = sc.objective.w_time, sc.objective.w_fire, sc.objective.w_cost
+    m[M_TAKEOFFS] = limit
+    m[M_SRC_RING2] = 2.0 * prm[C.P_SRC_RING_KM]
+    m[M_HOT_RING2] = 2.0 * prm[C.P_HOT_RING_KM]
     return PlanInstance(m, dist, steps, via, hot_point, hf[hot_ids, C.INTENSITY].copy(), hot_ids,
                         hi[hot_ids, C.PRIORITY].copy(), is_source,
                         ready, point, fuel, water, base0 + ui[:, C.HOME], commit, ok,
-                        flying, int(sim.ei[b, C.T]))
+                        flying, xy, slot_point, held, takeoff, base_last_p, base_count_p, int(sim.ei[b, C.T]))
 
 
-def _planned_distances(sim: C.FireFightSim, b: int, xy: np.ndarray, hot_ids: np.ndarray, n: int):
-    """Point-to-point planned km: the simulator's site tables where both ends are sites, else a
-    shortest-path query from the point (a UAV that will decide in mid-air)."""
+def _planned_distances(sim: C.FireFightSim, b: int, xy: np.ndarray, hot_ids: np.ndarray, n: int,
+                       held: np.ndarray, point_of_site: dict):
+    """Point-to-point planned km: the simulator's site tables where both ends are sites (holding
+    slots are sites of those tables), else a shortest-path query from the point (a UAV that will
+    decide in mid-air)."""
     ui = sim.ui[b]
     n_b, n_s = sim.n_bases, sim.n_sources
     hot0 = n_b + n_s
-    site = np.concatenate([np.full(n, -1), hot0 + hot_ids, np.arange(n_b), n_b + np.arange(n_s)])
+    slot_of_point = {c: a for a, c in point_of_site.items()}
+    site = np.concatenate([np.full(n, -1), hot0 + hot_ids, np.arange(n_b), n_b + np.arange(n_s),
+                           [slot_of_point[c] for c in range(n + len(hot_ids) + n_b + n_s, len(xy))]]).astype(np.int64)
     for i in range(n):  # the site where each UAV decides next, if it is at one
         running = ui[i, C.TASK] >= 0 and ui[i, C.DONE] == 0
         if running and ui[i, C.TASK] == C.RETURN:
             site[i] = ui[i, C.HOME]
         elif running and ui[i, C.TASK] == C.GOTO_WATER:
-            site[i] = n_b + ui[i, C.TARGET]
+            site[i] = slot_of_point[held[i]] if held[i] >= 0 else n_b + ui[i, C.TARGET]
         elif running and ui[i, C.TASK] == C.GOTO_HOTSPOT:
             site[i] = hot0 + ui[i, C.TARGET]
         else:
-            site[i] = C.site_of(b, i, sim.ui, n_b, n_s)
+            site[i] = C.site_of(b, i, sim.ui, sim.geo, n_b, n_s)
     known = site >= 0
     dist = np.zeros((len(xy), len(xy)))
     dist[np.ix_(known, known)] = sim.site_dist[b][np.ix_(site[known], site[known])]
@@ -355,7 +419,7 @@ def _expected_max(atom_t, atom_k, atom_p, k_n):
 
 
 @njit(cache=True)
-def _workspace(n, k_n, L):
+def _workspace(n, k_n, L, n_points):
     """Scratch arrays for `_play`, allocated once per population (allocation costs as much as a
     third of a plan's evaluation)."""
     n_atoms = n * (L + 2) + 2 * k_n
@@ -365,12 +429,14 @@ def _workspace(n, k_n, L):
             np.zeros(k_n), np.zeros(k_n), np.zeros(k_n, np.int64), np.zeros(k_n, np.int64), np.zeros(k_n),
             np.zeros(k_n), np.zeros(k_n), np.zeros(k_n, np.int64), np.zeros(k_n),
             np.zeros(n_atoms, np.int64), np.zeros(n_atoms, np.int64), np.zeros(n_atoms),
-            np.zeros(n_flights, np.int64), np.zeros(n_flights), np.zeros(1))
+            np.zeros(n_flights, np.int64), np.zeros(n_flights), np.zeros(1), np.zeros(n, np.int64),
+            np.zeros(n_points, np.int64), np.zeros(n_points, np.int64))
 
 
 @njit(cache=True)
 def _play(genes, L, prm, dist, steps, via, hot_point, hot_i0, is_source, uav_ready, uav_point, uav_fuel,
-          uav_water, uav_home, uav_commit, uav_ok, uav_flying, ws, out, log):
+          uav_water, uav_home, uav_commit, uav_ok, uav_flying, xy, slot_point, uav_slot, uav_takeoff,
+          base_last, base_count, ws, out, log):
     """Play one plan out; writes (time min, fire, fuel t, J) into `out`. `ws` is scratch space
     (`_workspace`). If `log` has rows, each macro-action is written there (step, uav, kind, target
     point, end step, fuel, water after)."""
@@ -380,8 +446,13 @@ def _play(genes, L, prm, dist, steps, via, hot_point, hot_i0, is_source, uav_rea
     fuel_cap, water_cap, g, g2 = prm[M_FUEL_CAP], prm[M_WATER_CAP], prm[M_GROWTH], prm[M_GROWTH2]
     i_safe, horizon = prm[M_I_SAFE], int(prm[M_HORIZON])
     max_per_hot = int(prm[M_MAX_PER_HOT])
+    takeoffs, src_ring2, hot_ring2 = int(prm[M_TAKEOFFS]), prm[M_SRC_RING2], prm[M_HOT_RING2]
     (tau, pt, commit, claim_hot, claim_end, ptr, idle, fuel, water, hot_i, hot_v, hot_t, out_time, burning,
-     out_risk, out_fail_i, fix_t, fix_km, atom_t, atom_k, atom_p, fl_t, fl_d, fire) = ws
+     out_risk, out_fail_i, fix_t, fix_km, atom_t, atom_k, atom_p, fl_t, fl_d, fire, slot_of, last_off,
+     n_off) = ws
+    slot_of[:] = uav_slot
+    last_off[:] = base_last
+    n_off[:] = base_count
     tau[:] = uav_ready
     pt[:] = uav_point
     commit[:] = uav_commit
@@ -410,7 +481,7 @@ def _play(genes, L, prm, dist, steps, via, hot_point, hot_i0, is_source, uav_rea
     n_fl = 0
     for i in range(n):  # flights under way now
         if uav_flying[i] > 0.0:
-            fl_t[n_fl] = 0
+            fl_t[n_fl] = uav_takeoff[i]
             fl_d[n_fl] = uav_flying[i]
             n_fl += 1
     n_log = 0
@@ -472,7 +543,7 @@ def _play(genes, L, prm, dist, steps, via, hot_point, hot_i0, is_source, uav_rea
             h, home, p = hot_point[k], uav_home[i], pt[i]
             usable = fuel[i] - reserve + FUEL_TOL
             if water[i] > 0.0:
-                if fpk * (dist[p, h] + dist[h, home]) > usable:
+                if fpk * (dist[p, h] + hot_ring2 + dist[h, home]) > usable:
                     if p == home:
                         ptr[i] += 1  # not even a sortie from base reaches it
                         continue
@@ -490,7 +561,6 @@ def _play(genes, L, prm, dist, steps, via, hot_point, hot_i0, is_source, uav_rea
                     ptr[i] += 1
                     commit[i] = k
                     claim_hot[i] = k
-                    claim_end[i] = now + steps[p, h] + 1
             elif is_source[p]:
                 kind, target = C.SCOOP, p
             else:
@@ -498,23 +568,55 @@ def _play(genes, L, prm, dist, steps, via, hot_point, hot_i0, is_source, uav_rea
                 if s < 0:
                     ptr[i] += 1
                     continue
-                if fpk * (dist[p, s] + dist[s, h] + dist[h, home]) > usable:
+                if fpk * (dist[p, s] + src_ring2 + dist[s, h] + dist[h, home]) > usable:
                     if p == home:
                         ptr[i] += 1
                         continue
                     kind, target = C.RETURN, home
                 else:
                     kind, target = C.GOTO_WATER, s
+                    # the free holding slot nearest to it (straight km, lower slot on a tie), as the
+                    # simulator chooses; none free: the source point
+                    best = np.inf
+                    for q in range(slot_point.shape[1]):
+                        c = slot_point[s, q]
+                        if c < 0:
+                            continue
+                        taken = False
+                        for j in range(n):
+                            if j != i and slot_of[j] == c:
+                                taken = True
+                        if taken:
+                            continue
+                        d = math.hypot(xy[c, 0] - xy[p, 0], xy[c, 1] - xy[p, 1])
+                        if d < best:
+                            best = d
+                            target = c
+            if kind == C.GOTO_WATER:
+                slot_of[i] = target if target != s else -1
+            elif kind == C.GOTO_HOTSPOT or kind == C.RETURN:
+                slot_of[i] = -1  # its source slot is free again
             if kind == C.SCOOP:
                 tau[i] = now + int(math.ceil((water_cap - water[i]) / prm[M_SCOOP_PER_STEP]))
                 water[i] = water_cap
             else:  # a flight
+                off = now  # from its base: in the base's next free take-off slot
+                if takeoffs > 0 and p == home:
+                    if last_off[home] < now:
+                        last_off[home], n_off[home] = now, 1
+                    elif n_off[home] < takeoffs:
+                        n_off[home] += 1
+                    else:
+                        last_off[home], n_off[home] = last_off[home] + 1, 1
+                    off = last_off[home]
                 d = dist[p, target]
-                fl_t[n_fl] = now
+                fl_t[n_fl] = off
                 fl_d[n_fl] = d
                 n_fl += 1
                 fuel[i] -= fpk * d
-                tau[i] = now + steps[p, target]
+                tau[i] = off + steps[p, target]
+                if kind == C.GOTO_HOTSPOT:
+                    claim_end[i] = tau[i] + 1  # held until its drop
                 pt[i] = target
                 if kind == C.RETURN:
                     fuel[i] = fuel_cap
@@ -562,19 +664,22 @@ def _play(genes, L, prm, dist, steps, via, hot_point, hot_i0, is_source, uav_rea
 
 @njit(cache=True)
 def evaluate_population(pop, L, prm, dist, steps, via, hot_point, hot_i0, is_source, uav_ready, uav_point,
-                        uav_fuel, uav_water, uav_home, uav_commit, uav_ok, uav_flying, out):
+                        uav_fuel, uav_water, uav_home, uav_commit, uav_ok, uav_flying, xy, slot_point, uav_slot,
+                        uav_takeoff, base_last, base_count, out):
     """Score every plan of `pop` (P, N * L) into `out` (P, 4): time, fire, fuel, J."""
     no_log = np.zeros((0, 7))
-    ws = _workspace(uav_ready.shape[0], hot_point.shape[0], L)
+    ws = _workspace(uav_ready.shape[0], hot_point.shape[0], L, dist.shape[0])
     for q in range(pop.shape[0]):
         _play(pop[q], L, prm, dist, steps, via, hot_point, hot_i0, is_source, uav_ready, uav_point, uav_fuel,
-              uav_water, uav_home, uav_commit, uav_ok, uav_flying, ws, out[q], no_log)
+              uav_water, uav_home, uav_commit, uav_ok, uav_flying, xy, slot_point, uav_slot, uav_takeoff,
+              base_last, base_count, ws, out[q], no_log)
 
 
 def _args(inst: PlanInstance):
     return (inst.prm, inst.dist, inst.steps, inst.via, inst.hot_point, inst.hot_i, inst.is_source,
             inst.uav_ready, inst.uav_point, inst.uav_fuel, inst.uav_water, inst.uav_home, inst.uav_commit,
-            inst.uav_ok, inst.uav_flying)
+            inst.uav_ok, inst.uav_flying, inst.xy, inst.slot_point, inst.uav_slot, inst.uav_takeoff,
+            inst.base_last, inst.base_count)
 
 
 def plan_costs(inst: PlanInstance, pop: np.ndarray, L: int) -> np.ndarray:
@@ -590,7 +695,7 @@ def plan_schedule(inst: PlanInstance, genes: np.ndarray, L: int) -> tuple[np.nda
     genes = np.ascontiguousarray(genes, np.int64).ravel()
     log = np.zeros((len(inst.uav_ready) * (4 * L + 4), 7))
     out = np.zeros(4)
-    n = _play(genes, L, *_args(inst), _workspace(len(inst.uav_ready), len(inst.hot_ids), L), out, log)
+    n = _play(genes, L, *_args(inst), _workspace(len(inst.uav_ready), len(inst.hot_ids), L, len(inst.xy)), out, log)
     return out, log[:n]
 
 
@@ -654,7 +759,8 @@ class PlanExecutor:
                 continue
             h = hot0 + k
             if water > 0:
-                if fpk * (self._from_uav(sim, b, i, h) + self._between(sim, b, h, home)) > usable:
+                hot_ring = 2.0 * prm[C.P_HOT_RING_KM]  # the sortie fuel rule's bound on the slot there and back
+                if fpk * (self._from_uav(sim, b, i, h) + hot_ring + self._between(sim, b, h, home)) > usable:
                     if at_base:
                         tasks.pop(0)  # not even a sortie from base reaches it
                         continue
@@ -675,7 +781,9 @@ class PlanExecutor:
                 tasks.pop(0)
                 continue
             src = src0 + s_best
-            need = self._from_uav(sim, b, i, src) + self._between(sim, b, src, h) + self._between(sim, b, h, home)
+            # the holding slot is within the ring radius R of the source: 2 R covers it there and on
+            need = (self._from_uav(sim, b, i, src) + 2.0 * prm[C.P_SRC_RING_KM] + self._between(sim, b, src, h)
+                    + self._between(sim, b, h, home))
             if fpk * need > usable:
                 if at_base:
                     tasks.pop(0)

@@ -20,9 +20,11 @@ from __future__ import annotations
 import hashlib
 import json
 
+from firefight_msgs_json.messages import UAV_STATUS_MAX
 from hierarchy.config import Levels
 
-FEATURES_VERSION = 1
+FEATURES_VERSION = 2  # 2: status codes gained waiting_takeoff (1; the later codes moved up by one)
+STATUS = f"status/{UAV_STATUS_MAX}"  # the status code normalised by the largest one
 
 
 def level_specs(levels: Levels, suite: str) -> dict:
@@ -35,18 +37,18 @@ def level_specs(levels: Levels, suite: str) -> dict:
 
     cca = [seg("hotspot", "entity", c.hotspots, ("x", "y", "intensity/I_norm", "priority/10")),
            seg("base", "entity", c.bases, ("x", "y", "available_share")),
-           seg("uav", "entity", c.uavs, [f"home_{m}" for m in range(c.bases)] + ["x", "y", "status/8"]),
+           seg("uav", "entity", c.uavs, [f"home_{m}" for m in range(c.bases)] + ["x", "y", STATUS]),
            seg("source", "entity", c.sources, ("x", "y", "quality")),
            seg("mission", "vector", 1, ("step/limit",))]
     ba = [seg("hotspot", "entity", c.ba_hotspots, ("dx", "dy", "intensity/I_norm", "priority/10")),
-          seg("uav", "entity", c.ba_uavs, ("dx", "dy", "fuel/F_max", "water/C_max", "status/8")),
+          seg("uav", "entity", c.ba_uavs, ("dx", "dy", "fuel/F_max", "water/C_max", STATUS)),
           seg("source", "entity", c.ba_sources, ("dx", "dy", "quality")),
           seg("base_status", "vector", 1, ("available/N_j", "pending/K_j", "step/limit"))]
     ua = [seg("ba_command", "vector", 1, ("has_task", "task_dx", "task_dy")),
-          seg("own", "vector", 1, ("x", "y", "fuel/F_max", "water/C_max", "status/8", "at_source", "at_task",
+          seg("own", "vector", 1, ("x", "y", "fuel/F_max", "water/C_max", STATUS, "at_source", "at_task",
                                    "home_distance")),
           seg("source", "entity", c.ua_sources, ("dx", "dy", "quality", "is_target")),
-          seg("neighbour", "entity", c.ua_neighbours, ("dx", "dy", "status/8"))]
+          seg("neighbour", "entity", c.ua_neighbours, ("dx", "dy", STATUS))]
     heads = {"cca": [[f"base_for_slot_{k}", c.bases] for k in range(c.hotspots)],
              "ba": [["uav", c.ba_uavs], ["hotspot", c.ba_hotspots]],
              "ua": [["macro", 5], ["source", c.ua_source_head]]}

@@ -48,7 +48,7 @@ def state_bytes(sim: C.FireFightSim, b: int) -> bytes:
     h = sim.hotspots_in_episode(b)
     return b"".join(a.tobytes() for a in (sim.uf[b], sim.ui[b], sim.hf[b, h], sim.hi[b, h], sim.ef[b], sim.ei[b],
                                           sim.refusals[b], sim.so[b], sim.sof[b], sim.wp[b], sim.ring_inc[b],
-                                          sim.ring_agg[b]))
+                                          sim.ring_agg[b], sim.sep.pair_in[b]))
 
 
 def layout_record(sim: C.FireFightSim, b: int) -> dict:

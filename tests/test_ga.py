@@ -1,7 +1,8 @@
 """The GA (paper §5.3) and its plan-cost model.
 
 The model is tested against the simulator: exactly with spread off on a hand-built case that
-exercises every rule of a sortie, and with spread on within 15 % median relative error per J
+exercises every rule of a sortie (with the separation rules, staggered take-offs and holding slots,
+on and off), and with spread on within 15 % median relative error per J
 component on plans from the GA's final populations. The GA beats random search at equal
 evaluations, its plans respect the simulator's constraints, and it is deterministic. CI uses the
 reduced-generation config `ga_reduced` where the full GA is not what is under test.
@@ -24,11 +25,15 @@ L5 = 5  # genes per UAV in the hand-built plans
 MACRO = {C.GOTO_WATER: "water", C.SCOOP: "scoop", C.GOTO_HOTSPOT: "hotspot", C.DROP: "drop", C.RETURN: "return"}
 
 
-def _hand_built(tmp_path, i_far=2600.0):
+RULES_OFF = {"takeoffs_per_base_per_step": 0, "slot_spacing_km": 0.0}  # no staggering, no holding slots
+RULES = {"rules on": {}, "rules off": RULES_OFF}
+
+
+def _hand_built(tmp_path, i_far=2600.0, safety=RULES_OFF):
     """One base at (0, 0), sources A (10, 0) and B (0, 25); H0 (30, 0) needs two drops (3000),
     H1 (12, 18) and H3 (25, 8) one each; H2 (90, 0) is beyond any sortie from base with the 1200 kg
     tank (the sortie may spend 900 kg = 150 km; base -> H2 -> base alone is 180 km). Spread off."""
-    sc = tiny(tmp_path, n_uav=2, n_src=2, n_hot=4, uav={"fuel_capacity_kg": 1200})
+    sc = tiny(tmp_path, n_uav=2, n_src=2, n_hot=4, uav={"fuel_capacity_kg": 1200}, safety=dict(safety))
     lay = layout(sc, [[0, 0]], [[10, 0], [0, 25]], [[30, 0], [12, 18], [90, 0], [25, 8]],
                  [3000.0, 2000.0, i_far, 2400.0])
     return sc, sim_on(sc, lay, flight_mode="direct")
@@ -43,6 +48,7 @@ def _tasks(inst, genes):
 
 
 def test_model_plays_every_rule_of_a_sortie_on_the_hand_built_case(tmp_path):
+    """The sortie rules alone (separation rules off: both UAVs take off at once to one point)."""
     sc, sim = _hand_built(tmp_path)
     inst = PC.plan_instance(sim, 0, horizon_min=120)
     _, log = PC.plan_schedule(inst, HAND_PLAN, L5)
@@ -68,13 +74,34 @@ def test_model_plays_every_rule_of_a_sortie_on_the_hand_built_case(tmp_path):
     assert u1[6][3] == h1
 
 
-@pytest.mark.parametrize("start_step", [0, 30, 47])
+def test_model_staggers_take_offs_and_takes_holding_slots_as_the_simulator_does(tmp_path):
+    """Separation rules on (one take-off per base per step, source slots 1.1 km apart): the two
+    slots of A lie on a ring of radius 0.55 km, at (10.55, 0) and (9.45, 0). UAV 0 decides first,
+    takes the nearer slot (9.45 km: 7 steps) and leaves at once; UAV 1 is sent in the same step,
+    takes the other (10.55 km: 8 steps) and leaves one step later. Each scoops at its own slot, UAV
+    0 flies on from 9.45 km, and every fuel check adds the ring's diameter (1.1 km)."""
+    sc, sim = _hand_built(tmp_path, safety={})
+    inst = PC.plan_instance(sim, 0, horizon_min=120)
+    _, log = PC.plan_schedule(inst, HAND_PLAN, L5)
+    rows = [(int(r[PC.LOG_STEP]), int(r[PC.LOG_UAV]), MACRO[int(r[PC.LOG_KIND])], int(r[PC.LOG_END])) for r in log]
+    assert rows[:5] == [(0, 0, "water", 7), (0, 1, "water", 1 + 8), (7, 0, "scoop", 9), (9, 0, "hotspot", 9 + 15),
+                        (9, 1, "scoop", 11)]
+    near, far = int(log[0, PC.LOG_TARGET]), int(log[1, PC.LOG_TARGET])
+    assert inst.xy[near] == pytest.approx([9.45, 0.0]) and inst.xy[far] == pytest.approx([10.55, 0.0])
+    assert inst.prm[PC.M_SRC_RING2] == pytest.approx(1.1)
+    # fuel after UAV 0's first sortie leg: 9.45 km, then from its slot 20.55 km to H0
+    assert log[3, PC.LOG_FUEL_AFTER] == pytest.approx(1200 - 6 * (9.45 + 20.55))
+
+
+@pytest.mark.parametrize("rules", list(RULES), ids=list(RULES))
+@pytest.mark.parametrize("start_step", [0, 1, 30, 47])  # at 1 (rules on) UAV 1 waits to take off
 @pytest.mark.parametrize("i_far", [2600.0, 50.0], ids=["H2 unreachable", "H2 out"])
-def test_model_equals_simulator_with_spread_off(tmp_path, start_step, i_far):
+def test_model_equals_simulator_with_spread_off(tmp_path, start_step, i_far, rules):
     """From a fresh start and from mid-sortie states (flights under way, a UAV holding H0, a scoop
-    running), the model's time, fire and fuel over the horizon are the simulator's to rounding.
-    With H2 unreachable the plan never finishes (time = the horizon); with H2 out it does."""
-    sc, sim = _hand_built(tmp_path, i_far)
+    running, a UAV waiting to take off), the model's time, fire and fuel over the horizon are the
+    simulator's to rounding, with the separation rules on and off. With H2 unreachable the plan
+    never finishes (time = the horizon); with H2 out it does."""
+    sc, sim = _hand_built(tmp_path, i_far, RULES[rules])
     inst0 = PC.plan_instance(sim, 0, horizon_min=120)
     plan0 = HAND_PLAN if i_far > 100 else np.where(HAND_PLAN == 4, 3, np.where(HAND_PLAN == 3, 0, HAND_PLAN))
     executor = PC.PlanExecutor()
@@ -96,10 +123,12 @@ def test_model_equals_simulator_with_spread_off(tmp_path, start_step, i_far):
     assert (model[PC.R_TIME_MIN] < 120) == finished
 
 
-def test_model_equals_simulator_on_generated_layouts_with_spread_off(tmp_path):
-    """Static layouts with spread off, GA plans (reduced config) from step 0 and from mid-episode."""
+@pytest.mark.parametrize("rules", list(RULES), ids=list(RULES))
+def test_model_equals_simulator_on_generated_layouts_with_spread_off(tmp_path, rules):
+    """Static layouts with spread off, GA plans (reduced config) from step 0 and from mid-episode,
+    with the separation rules on (the suites' setting) and off."""
     from simkit import scenario
-    sc = scenario(tmp_path, fire={"spread": False})
+    sc = scenario(tmp_path, fire={"spread": False}, safety=dict(RULES[rules]))
     cfg = load_ga_config("ga_reduced")
     for seed, at in ((3, 0), (4, 25)):
         sim = C.FireFightSim(sc, 1, "direct")

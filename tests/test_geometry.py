@@ -90,7 +90,7 @@ def test_direct_flight_counts_each_entry():
     assert geometry.count_nofly_entries(raster, cell, 1.0, 1.0, 9.0, 1.0, False) == (0, False)
 
 
-def test_reference_runs_planned_clean_and_direct_counts_violations():
+def test_reference_runs_planned_clean_and_direct_counts_nofly_entries():
     sc = load_scenario("static")
 
     class Direct(ReferencePolicy):
@@ -98,8 +98,8 @@ def test_reference_runs_planned_clean_and_direct_counts_violations():
 
     planned = [run_episode(sc, s, ReferencePolicy()).metrics for s in range(4)]
     direct = [run_episode(sc, s, Direct()).metrics for s in range(4)]
-    assert all(m["nofly_violations"] == 0 for m in planned)
-    assert sum(m["nofly_violations"] for m in direct) > 0
+    assert all(m["nofly_entries"] == 0 for m in planned)
+    assert sum(m["nofly_entries"] for m in direct) > 0
     assert all(m["flight_mode"] == "direct" for m in direct)
     # flying straight through is shorter: less fuel per drop on the same instances
     assert sum(m["fuel_t"] / m["drops"] for m in direct) < sum(m["fuel_t"] / m["drops"] for m in planned)

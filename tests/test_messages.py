@@ -50,7 +50,7 @@ def test_floats_survive_json_bit_for_bit(world):
     ("uav", "four", "Expected `int`, got `str` - at `$.uav`"),
     ("target", -3, "Expected `int` >= -1 - at `$.target`"),
     ("schema", "firefight/uav_status", "field `$.schema` is 'firefight/uav_status'"),
-    ("version", 1, f"field `$.version` is 1, this build reads {VERSION}"),
+    ("version", 3, f"field `$.version` is 3, this build reads {VERSION}"),
     ("colour", "red", "Object contains unknown field `colour`"),
 ])
 def test_corrupted_command_names_the_field(field, value, expected):

@@ -73,9 +73,11 @@ def test_optimizer_episode_flies_planned_and_refuses_nothing(make):
     a = run_episode(sc, 1, make()).metrics
     b = run_episode(sc, 1, make()).metrics
     assert a["trajectory_sha256"] == b["trajectory_sha256"]  # deterministic for a seed
-    assert a["flight_mode"] == "planned" and a["nofly_violations"] == 0
+    assert a["flight_mode"] == "planned" and a["nofly_entries"] == 0
     assert a["refused_commands"] == 0, a["refused_by_reason"]
-    assert not a["timed_out"] and a["containment_pct"] == 100.0
+    # every hotspot out (I <= I_safe): an out hotspot may keep some intensity, so containment can be
+    # below 100 (static seed 1, lsa, separation rules on: one ends at 71.4, containment 99.74 %)
+    assert not a["timed_out"] and a["hotspots_active"] == 0
     assert a["min_landing_fuel_kg"] is None or a["min_landing_fuel_kg"] >= sc.uav.fuel_reserve_kg - 1e-6
 
 
