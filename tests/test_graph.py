@@ -88,7 +88,8 @@ def test_watching_a_running_graph(tmp_path, domain_id, capsys):
         assert firefight(["echo", "/firefight/uav_3/task", "--once", "--field", "uav,hotspot",
                           "--domain-id", str(domain_id), "--timeout", "20"]) == 0
         watched["field"] = capsys.readouterr().out
-        assert firefight(["topics", "--domain-id", str(domain_id), "--json"]) == 0
+        # discovery of 15 processes' endpoints takes longer than the default 3 s on a loaded machine
+        assert firefight(["topics", "--domain-id", str(domain_id), "--json", "--wait", "10"]) == 0
         watched["topics"] = json.loads(capsys.readouterr().out)
 
     try:

@@ -62,7 +62,7 @@ def pick(data, fields: list[str]):
 
 
 def echo(topic: str, once: bool = False, fields=(), domain_id=None, timeout_s: float | None = None,
-         out=sys.stdout) -> int:
+         out=None) -> int:
     qos = topic_qos(topic)
     if qos is None:
         print(f"firefight echo: {topic} is not a topic of the firefight graph (see `firefight topics`)", file=sys.stderr)
@@ -112,7 +112,7 @@ def echo(topic: str, once: bool = False, fields=(), domain_id=None, timeout_s: f
     return 0
 
 
-def topics(domain_id=None, wait_s: float = 3.0, as_json: bool = False, out=sys.stdout) -> int:
+def topics(domain_id=None, wait_s: float = 3.0, as_json: bool = False, out=None) -> int:
     """Every topic of the graph with its type, publishers and subscribers (node names)."""
     rclpy, context = _context(domain_id)
     node = rclpy.create_node("firefight_topics", context=context, start_parameter_services=False)
@@ -152,7 +152,7 @@ def topics(domain_id=None, wait_s: float = 3.0, as_json: bool = False, out=sys.s
     return 0
 
 
-def inject(kind: str, fields: dict, domain_id=None, timeout_s: float = 20.0, out=sys.stdout) -> int:
+def inject(kind: str, fields: dict, domain_id=None, timeout_s: float = 20.0, out=None) -> int:
     """`firefight inject fire|failure|link|reset`: one request to the simulator node's service
     (firefight_ros/services.py); prints its reply. Exit status 0 accepted, 1 refused, 2 no reply."""
     from firefight_msgs_json.topics import SERVICES
