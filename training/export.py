@@ -3,9 +3,17 @@ and its metadata.
 
     python training/export.py --random --out DIR [--suite static] [--seed 0] [--per-agent]
 
+    python training/export.py RUN_DIR --out DIR [--check-steps 1000]
+
 `--random` writes randomly initialised actors of the paper's shape (training/networks.py), seeded,
 so the node graph and `--method hmappo=DIR` have real TorchScript policies to run before trained
-weights exist. Exporting a training run (`export.py RUN_DIR --out DIR`) comes with the trainer.
+weights exist. `RUN_DIR` exports a training run (training/train.py; also done at the end of
+training into RUN_DIR/policy): its checkpoint's actors, scripted, one file per level (shared
+actor) or per agent (per-agent actors, or a shared actor with its agent id baked in), with the
+training config, commit and last validation metrics in policy.json. Before writing the metadata it
+checks that every TorchScript file gives the eager training form's action probabilities, each
+agent at batch 1 with its state carried, over `--check-steps` simulation steps of the run's suite
+(validation seeds), and records the largest difference.
 """
 
 from __future__ import annotations
@@ -15,6 +23,9 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+
+if __package__ in (None, ""):  # `python training/export.py`: make the repository importable
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import torch
 
@@ -74,19 +85,145 @@ def export_random(out, suite: str = "static", seed: int = 0, per_agent: bool = F
     return meta
 
 
+def export_run(run_dir, out, check_steps: int = 1000, tolerance: float = 1e-4) -> dict:
+    """Export a training run's actors to a policy folder; returns the metadata."""
+    import csv
+    import math
+
+    import numpy as np
+
+    from training.config import load_config, to_dict
+    from training.train import build_models, levels_for, scenario_for
+
+    run_dir, out = Path(run_dir), Path(out)
+    cfg = load_config(run_dir / "config.yaml")
+    levels = levels_for(cfg)
+    scenario = scenario_for(cfg)
+    models = build_models(cfg, levels, scenario)
+    ck = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    for lv, m in models.items():
+        m.load_state_dict(ck["models"][lv])
+    out.mkdir(parents=True, exist_ok=True)
+    specs = level_specs(levels, scenario.name)
+    meta_levels, modules = {}, {}
+    for level in LEVELS:
+        m = models[level]
+        if m.per_agent_actors or m.actors[0].agent_embedding is not None:
+            names = [f"{level}_{k}.pt" for k in range(m.n_agents)]
+            for k, name in enumerate(names):
+                actor = m.actors[k if m.per_agent_actors else 0].eval()
+                modules[(level, k)] = export_actor(actor, out / name, agent=k)
+            entry = {"actors": "per_agent", "files": names,
+                     "weights": "per_agent" if m.per_agent_actors else "shared_with_agent_id"}
+        else:
+            modules[(level, None)] = export_actor(m.actors[0].eval(), out / f"{level}.pt")
+            entry = {"actors": "shared", "file": f"{level}.pt", "weights": "shared"}
+        spec = specs[level]
+        meta_levels[level] = {**entry, "obs": spec["obs"], "outputs": spec["outputs"], "heads": spec["heads"],
+                              "state": {"layers": m.actors[0].layers, "hidden": m.actors[0].hidden}}
+    check = check_export(models, modules, cfg, levels, scenario, check_steps)
+    if check["max_prob_diff"] > tolerance:
+        raise RuntimeError(f"export check failed: TorchScript and eager probabilities differ by "
+                           f"{check['max_prob_diff']:.2e} > {tolerance} ({check})")
+    validation = None
+    metrics = run_dir / "metrics.csv"
+    if metrics.exists():
+        rows = [r for r in csv.DictReader(open(metrics)) if r.get("val_J_median") not in (None, "")]
+        if rows:
+            validation = {k: (float(v) if k != "val_seeds" else v) for k, v in rows[-1].items()
+                          if k.startswith("val_") or k in ("update", "env_steps", "wall_s")}
+    caps = levels.capacities_for(scenario.name)
+    meta = {
+        "format": FORMAT,
+        "obs_spec_hash": obs_spec_hash(levels, scenario.name),
+        "suite": scenario.name,
+        "capacities": {k: getattr(caps, k) for k in caps.__struct_fields__},
+        "obs_spec": obs_spec(levels, scenario.name),
+        "levels": meta_levels,
+        "network": {"actor": models["ua"].actors[0].config,
+                    "form": "TorchScript StepActor: encoder, LSTMCells (or MLP), FC, masked heads"},
+        "config": {"kind": "trained", **to_dict(cfg), "update": ck["update"], "torch": torch.__version__},
+        "commit": (run_dir / "commit.txt").read_text().strip() if (run_dir / "commit.txt").exists() else _commit(),
+        "export_commit": _commit(),
+        "validation": validation,
+        "export_check": check,
+    }
+    if any(isinstance(v, float) and not math.isfinite(v) for v in (validation or {}).values()):
+        meta["validation_note"] = "nan: an episode did not end within validation.max_steps"
+    (out / METADATA).write_text(json.dumps(meta, indent=2, default=float) + "\n")
+    return meta
+
+
+def check_export(models, modules, cfg, levels, scenario, steps: int) -> dict:
+    """Drive the run's suite for `steps` simulation steps (4 environments on validation seeds,
+    argmax of the eager actors); at every non-null decision compare each agent's TorchScript
+    module (batch 1, its own carried state) with the eager training form (batched, carried state)."""
+    import numpy as np
+
+    from hierarchy.vec_env import HierarchyVecEnv
+
+    n_env = 4
+    lo = cfg.validation.seeds[0]
+    venv = HierarchyVecEnv(scenario, n_env, levels, seed=0)
+    venv.reset(list(range(lo, lo + n_env)))
+    eager = {lv: [torch.zeros(n_env, n, *models[lv].actor_state(1)[0].shape[1:]) for _ in range(2)]
+             for lv, n in venv.n_agents.items()}
+    script = {(lv, b, a): None for lv, n in venv.n_agents.items() for b in range(n_env) for a in range(n)}
+    worst, compared = 0.0, {lv: 0 for lv in LEVELS}
+    for _ in range(max(1, steps // n_env)):
+        for lv in LEVELS:
+            m, rows = models[lv], venv.observe(lv)
+            actions = np.full((len(rows.env), m.heads.count), -1, np.int64)
+            live = np.flatnonzero(~rows.null)
+            if live.size:
+                et, at = torch.from_numpy(rows.env[live]), torch.from_numpy(rows.agent[live])
+                obs, mask = torch.from_numpy(rows.obs[live]), torch.from_numpy(rows.mask[live])
+                with torch.inference_mode():
+                    h, c = eager[lv][0][et, at], eager[lv][1][et, at]
+                    logits, (h, c) = m.run_actors(m.actors, obs[:, None], mask[:, None], (h, c), at)
+                    eager[lv][0][et, at], eager[lv][1][et, at] = h, c
+                    p_eager, _ = m.heads.view(logits[:, 0], mask)
+                    for r in range(live.size):
+                        b, a = int(et[r]), int(at[r])
+                        module = modules.get((lv, None)) or modules[(lv, a)]
+                        state = script[(lv, b, a)] or module.initial_state(1)
+                        ls, script[(lv, b, a)] = module(obs[r:r + 1], mask[r:r + 1], state)
+                        p_script, head_mask = m.heads.view(ls, mask[r:r + 1])
+                        diff = (p_script.exp() - p_eager[r:r + 1].exp()).abs().masked_fill(~head_mask, 0.0)
+                        worst = max(worst, float(diff.max()))
+                        compared[lv] += 1
+                    act, _ = m.heads.sample(logits[:, 0], mask, greedy=True)
+                actions[live] = act.numpy()
+            venv.act(lv, actions)
+        for end in venv.finished:
+            for lv in LEVELS:
+                eager[lv][0][end.env] = eager[lv][1][end.env] = 0.0
+                for a in range(venv.n_agents[lv]):
+                    script[(lv, end.env, a)] = None
+    return {"sim_steps": max(1, steps // n_env) * n_env, "decisions": compared, "max_prob_diff": worst}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="training/export.py", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("run_dir", nargs="?", help="a training run to export (not built yet: use --random)")
+    p.add_argument("run_dir", nargs="?", help="a training run to export (training/train.py --out RUN_DIR)")
     p.add_argument("--random", action="store_true", help="randomly initialised actors of the paper's shape")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--suite", default="static", help="whose capacities (levels.yaml `by_suite`); default static")
     p.add_argument("--seed", type=int, default=0, help="torch seed of the random initialisation")
     p.add_argument("--per-agent", action="store_true", help="one file per agent (independent actors)")
+    p.add_argument("--check-steps", type=int, default=1000, help="simulation steps of the TorchScript == eager check")
     args = p.parse_args(argv)
     if not args.random:
-        print("training/export.py: exporting a training run comes with the trainer; use --random", file=sys.stderr)
-        return 2
+        if not args.run_dir:
+            print("training/export.py: give RUN_DIR or --random", file=sys.stderr)
+            return 2
+        meta = export_run(args.run_dir, args.out, args.check_steps)
+        files = sorted(f.name for f in Path(args.out).glob("*.pt"))
+        print(f"wrote {args.out}: {', '.join(files)} and {METADATA}; TorchScript == eager over "
+              f"{meta['export_check']['sim_steps']} steps ({meta['export_check']['decisions']} decisions), "
+              f"max probability difference {meta['export_check']['max_prob_diff']:.1e}")
+        return 0
     if args.run_dir:
         print("training/export.py: --random takes no RUN_DIR", file=sys.stderr)
         return 2

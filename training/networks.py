@@ -99,14 +99,24 @@ class Actor(nn.Module):
     """The training form of a level's policy (see the module docstring)."""
 
     def __init__(self, spec: dict, hidden: int = 256, layers: int = 2, fc: tuple[int, int] = (128, 64),
-                 channels: int = 32, vector_hidden: int = 64):
+                 channels: int = 32, vector_hidden: int = 64, core: str = "lstm", agents: int = 0):
         super().__init__()
+        if core not in ("lstm", "mlp"):
+            raise ValueError(f"actor core {core!r}: expected 'lstm' or 'mlp'")
         self.spec = spec
         self.config = {"hidden": hidden, "layers": layers, "fc": list(fc), "channels": channels,
-                       "vector_hidden": vector_hidden}
-        self.hidden, self.layers = hidden, layers
+                       "vector_hidden": vector_hidden, "core": core, "agents": agents}
+        self.core = core
+        # an MLP core (ablation A3) carries a dummy (B, 1, 1) state so the signature stays the same
+        self.hidden, self.layers = (hidden, layers) if core == "lstm" else (1, 1)
         self.encoder = Encoder(spec, channels, vector_hidden)
-        self.lstm = nn.LSTM(self.encoder.out_features, hidden, layers, batch_first=True)
+        # a shared actor's agent id: a learnt vector added to the encoding (= a one-hot id input)
+        self.agent_embedding = nn.Embedding(agents, self.encoder.out_features) if agents else None
+        if core == "lstm":
+            self.lstm = nn.LSTM(self.encoder.out_features, hidden, layers, batch_first=True)
+        else:  # A3: the LSTM replaced by a 3-layer MLP of `hidden`
+            self.mlp = nn.Sequential(nn.Linear(self.encoder.out_features, hidden), nn.ReLU(),
+                                     nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU())
         self.fc = nn.Sequential(nn.Linear(hidden, fc[0]), nn.ReLU(), nn.Linear(fc[0], fc[1]), nn.ReLU())
         self.head = nn.Linear(fc[1], spec["outputs"])
         self.reset_parameters()
@@ -115,43 +125,53 @@ class Actor(nn.Module):
         """MAPPO's initialisation: orthogonal weights (gain sqrt 2 before ReLUs, 0.01 for the heads,
         so a fresh policy is near uniform and its choices still depend on what it observes), zero
         biases; the LSTM keeps PyTorch's."""
-        for module in [*self.encoder.modules(), *self.fc.modules()]:
+        extra = [*self.mlp.modules()] if self.core == "mlp" else []
+        for module in [*self.encoder.modules(), *extra, *self.fc.modules()]:
             if isinstance(module, nn.Linear):
                 nn.init.orthogonal_(module.weight, gain=2 ** 0.5)
                 nn.init.zeros_(module.bias)
         nn.init.orthogonal_(self.head.weight, gain=0.01)
         nn.init.zeros_(self.head.bias)
+        if self.agent_embedding is not None:
+            nn.init.normal_(self.agent_embedding.weight, std=0.1)
 
     def initial_state(self, batch: int) -> tuple[Tensor, Tensor]:
         z = torch.zeros(batch, self.layers, self.hidden)
         return z, z.clone()
 
-    def forward(self, obs: Tensor, mask: Tensor, state: tuple[Tensor, Tensor]):
-        """One step: obs (B, D), mask (B, A) bool -> logits (B, A), new state."""
-        logits, state = self.forward_sequence(obs[:, None], mask[:, None], state)
+    def forward(self, obs: Tensor, mask: Tensor, state: tuple[Tensor, Tensor], agent: Tensor | None = None):
+        """One step: obs (B, D), mask (B, A) bool -> logits (B, A), new state. `agent` (B,) long:
+        the agent ids of a shared actor with ids."""
+        logits, state = self.forward_sequence(obs[:, None], mask[:, None], state, agent)
         return logits[:, 0], state
 
-    def forward_sequence(self, obs: Tensor, mask: Tensor, state: tuple[Tensor, Tensor]):
+    def forward_sequence(self, obs: Tensor, mask: Tensor, state: tuple[Tensor, Tensor], agent: Tensor | None = None):
         """T steps: obs (B, T, D), mask (B, T, A) -> logits (B, T, A), the state after the last."""
         b, t, d = obs.shape
         z = self.encoder(obs.reshape(b * t, d)).reshape(b, t, -1)
+        if self.agent_embedding is not None:
+            z = z + self.agent_embedding(agent)[:, None]
+        if self.core == "mlp":
+            return self.head(self.fc(self.mlp(z))).masked_fill(~mask, MASKED), state
         h, c = state
         y, (h, c) = self.lstm(z, (h.transpose(0, 1).contiguous(), c.transpose(0, 1).contiguous()))
         logits = self.head(self.fc(y)).masked_fill(~mask, MASKED)
         return logits, (h.transpose(0, 1), c.transpose(0, 1))
 
-    def step_form(self) -> StepActor:
-        return StepActor(self)
+    def step_form(self, agent: int = 0) -> nn.Module:
+        """The deployment form; a shared actor with ids gets agent `agent`'s id baked in."""
+        return StepActor(self, agent) if self.core == "lstm" else StepMLPActor(self, agent)
 
 
 class StepActor(nn.Module):
     """The deployment form: the Actor's weights with its LSTM as a stack of LSTMCells."""
 
-    def __init__(self, actor: Actor):
+    def __init__(self, actor: Actor, agent: int = 0):
         super().__init__()
         self.hidden, self.layers = actor.hidden, actor.layers
         self.masked = MASKED
         self.encoder = copy.deepcopy(actor.encoder)
+        self.register_buffer("agent_code", _agent_code(actor, agent))
         self.fc = copy.deepcopy(actor.fc)
         self.head = copy.deepcopy(actor.head)
         cells = []
@@ -170,7 +190,7 @@ class StepActor(nn.Module):
 
     def forward(self, obs: Tensor, mask: Tensor, state: tuple[Tensor, Tensor]) -> tuple[Tensor, tuple[Tensor, Tensor]]:
         h, c = state
-        x = self.encoder(obs)
+        x = self.encoder(obs) + self.agent_code
         hs: list[Tensor] = []
         cs: list[Tensor] = []
         k = 0
@@ -184,15 +204,60 @@ class StepActor(nn.Module):
         return logits, (torch.stack(hs, 1), torch.stack(cs, 1))
 
 
+def _agent_code(actor: Actor, agent: int) -> Tensor:
+    """What the agent id adds to the encoding (zeros without ids)."""
+    if actor.agent_embedding is None:
+        return torch.zeros(actor.encoder.out_features)
+    return actor.agent_embedding.weight[agent].detach().clone()
+
+
+class StepMLPActor(nn.Module):
+    """The deployment form of an MLP-core actor (A3): its (B, 1, 1) state passes through unchanged."""
+
+    def __init__(self, actor: Actor, agent: int = 0):
+        super().__init__()
+        self.hidden, self.layers = actor.hidden, actor.layers
+        self.masked = MASKED
+        self.encoder = copy.deepcopy(actor.encoder)
+        self.register_buffer("agent_code", _agent_code(actor, agent))
+        self.mlp = copy.deepcopy(actor.mlp)
+        self.fc = copy.deepcopy(actor.fc)
+        self.head = copy.deepcopy(actor.head)
+
+    @torch.jit.export
+    def initial_state(self, batch: int) -> tuple[Tensor, Tensor]:
+        z = torch.zeros(batch, self.layers, self.hidden)
+        return z, z.clone()
+
+    def forward(self, obs: Tensor, mask: Tensor, state: tuple[Tensor, Tensor]) -> tuple[Tensor, tuple[Tensor, Tensor]]:
+        x = self.mlp(self.encoder(obs) + self.agent_code)
+        return self.head(self.fc(x)).masked_fill(~mask, self.masked), state
+
+
 class Critic(nn.Module):
     """A level's value function on the centralised input (hierarchy/centralised.py::critic_input):
-    FC 512 -> 2-layer LSTM(512) -> FC 256/128/64 -> 1. State (h, c), each (B, layers, hidden)."""
+    FC 512 -> 2-layer LSTM(512) -> FC 256/128/64 -> 1. State (h, c), each (B, layers, hidden).
 
-    def __init__(self, inputs: int, hidden: int = 512, layers: int = 2, fc: tuple[int, int, int] = (256, 128, 64)):
+    With `agents` > 0 the input is the global one plus the agent's one-hot id (the value of a
+    per-agent reward), written as the global projection plus a learnt per-agent vector: the same
+    first layer as on the concatenation, but the global part is projected once per environment
+    step and shared by every agent (`project`, then `forward_projected`). `core="mlp"` (A3)
+    replaces the LSTM with a 3-layer MLP and carries a dummy state."""
+
+    def __init__(self, inputs: int, hidden: int = 512, layers: int = 2, fc: tuple[int, int, int] = (256, 128, 64),
+                 agents: int = 0, core: str = "lstm"):
         super().__init__()
-        self.hidden, self.layers = hidden, layers
+        self.core = core
+        self.hidden, self.layers = (hidden, layers) if core == "lstm" else (1, 1)
         self.encoder = nn.Sequential(nn.Linear(inputs, hidden), nn.ReLU())
-        self.lstm = nn.LSTM(hidden, hidden, layers, batch_first=True)
+        self.agent_embedding = nn.Embedding(agents, hidden) if agents else None
+        if self.agent_embedding is not None:
+            nn.init.zeros_(self.agent_embedding.weight)
+        if core == "lstm":
+            self.lstm = nn.LSTM(hidden, hidden, layers, batch_first=True)
+        else:
+            self.mlp = nn.Sequential(nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+                                     nn.Linear(hidden, hidden), nn.ReLU())
         self.fc = nn.Sequential(nn.Linear(hidden, fc[0]), nn.ReLU(), nn.Linear(fc[0], fc[1]), nn.ReLU(),
                                 nn.Linear(fc[1], fc[2]), nn.ReLU(), nn.Linear(fc[2], 1))
 
@@ -200,15 +265,29 @@ class Critic(nn.Module):
         z = torch.zeros(batch, self.layers, self.hidden)
         return z, z.clone()
 
-    def forward(self, x: Tensor, state: tuple[Tensor, Tensor]):
-        """x (B, T, inputs) -> values (B, T), the state after the last step."""
+    def project(self, x: Tensor) -> Tensor:
+        """The first layer's global part, before the agent's id and the ReLU."""
+        return self.encoder[0](x)
+
+    def forward_projected(self, p: Tensor, state: tuple[Tensor, Tensor], agent: Tensor | None = None):
+        """p (B, T, hidden) from `project`, agent (B,) long -> values (B, T), the state after the last."""
+        if self.agent_embedding is not None:
+            p = p + self.agent_embedding(agent)[:, None]
+        z = torch.relu(p)
+        if self.core == "mlp":
+            return self.fc(self.mlp(z))[..., 0], state
         h, c = state
-        y, (h, c) = self.lstm(self.encoder(x), (h.transpose(0, 1).contiguous(), c.transpose(0, 1).contiguous()))
+        y, (h, c) = self.lstm(z, (h.transpose(0, 1).contiguous(), c.transpose(0, 1).contiguous()))
         return self.fc(y)[..., 0], (h.transpose(0, 1), c.transpose(0, 1))
 
+    def forward(self, x: Tensor, state: tuple[Tensor, Tensor], agent: Tensor | None = None):
+        """x (B, T, inputs) -> values (B, T), the state after the last step."""
+        return self.forward_projected(self.project(x), state, agent)
 
-def export_actor(actor: Actor, path) -> torch.jit.ScriptModule:
-    """Script the actor's deployment form and save it (`torch.jit.load(path)` alone loads it)."""
-    module = torch.jit.script(actor.step_form().eval())
+
+def export_actor(actor: Actor, path, agent: int = 0) -> torch.jit.ScriptModule:
+    """Script the actor's deployment form (agent `agent`'s id baked in, for a shared actor with ids)
+    and save it (`torch.jit.load(path)` alone loads it)."""
+    module = torch.jit.script(actor.step_form(agent).eval())
     torch.jit.save(module, str(path))
     return module

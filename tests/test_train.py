@@ -1,0 +1,239 @@
+"""The trainer (training/train.py, training/ppo.py): GAE over uneven decision intervals against
+hand-computed values, the PPO loss and clip fraction on a constructed batch, masked heads (never an
+invalid action, joint log-prob = sum of the applicable heads, the same as the agents' own
+`select`), sequences cut at resets with the right stored states, checkpoint -> resume gives the
+same next update, and the export (TorchScript == eager over >= 1000 steps, runnable as hmappo=DIR).
+The learning test is in tests/test_train_learning.py."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from evaluation.methods import make_method  # noqa: E402
+from hierarchy.agent import Turn, select  # noqa: E402
+from hierarchy.config import load_levels  # noqa: E402
+from hierarchy.obs_spec import level_specs  # noqa: E402
+from simkit import scenario as user_scenario  # noqa: E402
+from training.config import TrainConfigError, from_dict, load_config, to_dict  # noqa: E402
+from training.export import export_run  # noqa: E402
+from training.ppo import Heads, chunk_positions, gae, normalise_advantages, ppo_policy_loss  # noqa: E402
+from training.train import Collector, build_models, levels_for, make_sequences, scenario_for, train  # noqa: E402
+
+torch.set_num_threads(1)
+SPECS = level_specs(load_levels(), "static")
+CAPS = load_levels().capacities_for("static")
+
+
+def tiny_config(tmp_path=None, **over):
+    """smoke.yaml, smaller still: a few seconds per update on one thread."""
+    base = to_dict(load_config("training/configs/smoke.yaml"))
+    base.update({"num_envs": 2, "rollout_steps": 40, "total_updates": 2, "torch_threads": 1, "seq_len": 5,
+                 "validation": {"seeds": [10000, 10001], "every_updates": 100, "max_steps": 60},
+                 "actor": {"hidden": 16, "layers": 1, "fc": [16, 8], "channels": 4, "vector_hidden": 8},
+                 "critic": {"hidden": 16, "layers": 1, "fc": [16, 8, 8]}})
+    if tmp_path is not None:  # short episodes, so a rollout crosses episode ends
+        sc = tmp_path / "short.yaml"
+        sc.write_text("extends: scale-small\nname: short\ntime:\n  step_limit_min: 3\n")
+        base["scenario_file"] = str(sc)
+    base.update(over)
+    return from_dict(base)
+
+
+# ---------------------------------------------------------------------------------- GAE
+def test_gae_over_uneven_intervals_matches_hand_computed_values():
+    g, lam = 0.9, 0.8
+    # track A: decisions 1, 2 and 3 steps apart, the last one ends the episode (terminated)
+    # track B: 6 then 4 steps, cut by the time limit and bootstrapped with V = 2.0
+    reward = [1.0, 2.0, 3.0, 0.5, -1.0]
+    elapsed = [1, 2, 3, 6, 4]
+    value = [0.5, 1.0, 1.5, 1.0, 2.0]
+    next_value = [1.0, 1.5, 0.0, 2.0, 2.0]
+    terminated = [False, False, True, False, False]
+    continues = [True, True, False, True, False]
+    adv, ret = gae(reward, elapsed, value, next_value, terminated, continues, g, lam)
+    # by hand: delta = r + g^k (1 - term) V' - V;  A = delta + g^k lam cont A'
+    a2 = 3.0 - 1.5                                        # 1.5
+    a1 = (2.0 + 0.81 * 1.5 - 1.0) + 0.81 * 0.8 * a2        # 2.215 + 0.972 = 3.187
+    a0 = (1.0 + 0.9 * 1.0 - 0.5) + 0.9 * 0.8 * a1          # 1.4 + 2.29464 = 3.69464
+    b1 = -1.0 + 0.9 ** 4 * 2.0 - 2.0                       # -1.6878
+    b0 = (0.5 + 0.9 ** 6 * 2.0 - 1.0) + 0.9 ** 6 * 0.8 * b1  # 0.562882 - 0.717573 = -0.154691
+    assert adv == pytest.approx([3.69464, 3.187, 1.5, -0.1546909, -1.6878], abs=1e-6)
+    assert adv == pytest.approx([a0, a1, a2, b0, b1])
+    assert ret == pytest.approx(np.array([a0, a1, a2, b0, b1]) + np.array(value))
+
+
+def test_advantages_are_normalised_over_valid_entries_only():
+    adv = np.array([[1.0, 3.0, 100.0], [5.0, 0.0, -50.0]])
+    valid = np.array([[True, True, False], [True, False, False]])
+    out = normalise_advantages(adv, valid)
+    assert out[valid].mean() == pytest.approx(0.0) and out[valid].std() == pytest.approx(1.0, rel=1e-6)
+    assert (out[~valid] == 0).all()
+
+
+# ---------------------------------------------------------------------------------- PPO loss
+def test_ppo_loss_clip_fraction_and_kl_on_a_constructed_batch():
+    ratio = torch.tensor([0.5, 1.0, 1.1, 1.5, 1.5, 3.0])
+    adv = torch.tensor([1.0, -1.0, 1.0, -1.0, 1.0, 5.0])
+    valid = torch.tensor([1.0, 1.0, 1.0, 1.0, 1.0, 0.0])  # the last is padding: it must not count
+    loss, clip_frac, kl = ppo_policy_loss(ratio.log(), torch.zeros(6), adv, valid, clip=0.2)
+    # min(r A, clip(r, 0.8, 1.2) A): 0.5, -1, 1.1, -1.5, 1.2 (clipped) -> mean 0.06, loss -0.06
+    assert float(loss) == pytest.approx(-0.06, abs=1e-6)
+    assert float(clip_frac) == pytest.approx(0.6)  # 0.5, 1.5, 1.5 lie outside [0.8, 1.2]
+    by_hand = ((-0.5 - math.log(0.5)) + 0.0 + (0.1 - math.log(1.1)) + 2 * (0.5 - math.log(1.5))) / 5
+    assert float(kl) == pytest.approx(by_hand, abs=1e-6)
+    # no gradient through the clipped branch (entry 4) or the padding (entry 5); the pessimistic
+    # unclipped entries (0 and 3) keep theirs
+    logp = ratio.log().clone().requires_grad_(True)
+    ppo_policy_loss(logp, torch.zeros(6), adv, valid, 0.2)[0].backward()
+    assert logp.grad[4] == 0 and logp.grad[5] == 0
+    assert float(logp.grad[0]) == pytest.approx(-0.5 / 5) and float(logp.grad[3]) == pytest.approx(1.5 / 5)
+
+
+# ---------------------------------------------------------------------------------- heads
+def _random_masks(level, n, rng):
+    spec = SPECS[level]
+    mask = rng.random((n, spec["outputs"])) < 0.5
+    heads = Heads(level, spec["heads"])
+    start = 0
+    for k, size in enumerate(heads.sizes):
+        block = mask[:, start:start + size]
+        empty = ~block.any(1)
+        if level != "cca" or k % 2 == 0:  # BA and UA heads always offer something; some CCA slots empty
+            block[empty, rng.integers(0, size, empty.sum())] = True
+        else:
+            block[rng.random(n) < 0.5] = False
+        start += size
+    return mask
+
+
+@pytest.mark.parametrize("level", ["cca", "ba", "ua"])
+def test_masked_heads_never_sample_invalid_and_joint_log_prob_is_the_sum_of_applicable_heads(level):
+    rng = np.random.default_rng(3)
+    heads = Heads(level, SPECS[level]["heads"])
+    n = 3000
+    mask = _random_masks(level, n, rng)
+    logits = torch.from_numpy(rng.normal(size=mask.shape).astype(np.float32) * 3)
+    actions, joint = heads.sample(logits, torch.from_numpy(mask), generator=torch.Generator().manual_seed(0))
+    a = actions.numpy()
+    start = 0
+    expected = np.zeros(n)
+    for k, size in enumerate(heads.sizes):
+        block, z = mask[:, start:start + size], logits.numpy()[:, start:start + size].astype(np.float64)
+        applies = block.any(1)
+        if level == "ua" and k == 1:
+            applies &= a[:, 0] == 0  # the source head only with goto_water
+        assert (a[~applies, k] == -1).all()
+        picked = a[applies, k]
+        assert block[applies][np.arange(applies.sum()), picked].all(), "an invalid action was sampled"
+        with np.errstate(invalid="ignore"):  # empty CCA slots: all -inf, never read
+            zm = np.where(block, z, -np.inf)
+            logp = zm - zm.max(1, keepdims=True)
+            logp = logp - np.log(np.exp(logp).sum(1, keepdims=True))
+        expected[applies] += logp[applies][np.arange(applies.sum()), picked]
+        start += size
+    assert joint.numpy() == pytest.approx(expected, abs=1e-4)
+    # scoring the stored actions gives the same joint log-probability
+    again, entropy = heads.log_prob_entropy(logits, torch.from_numpy(mask), actions)
+    assert torch.allclose(again, joint, atol=1e-5) and (entropy >= -1e-6).all()
+    # argmax equals the agents' own masked selection (hierarchy/agent.py::select), action and log-prob
+    greedy, glogp = heads.sample(logits[:50], torch.from_numpy(mask[:50]), greedy=True)
+    for r in range(50):
+        turn = Turn(level, 0, np.zeros(1), mask[r], not mask[r].any())
+        if turn.null:
+            continue
+        action, lp = select(turn, logits[r].numpy(), CAPS, None)
+        want = np.asarray(action).reshape(-1)
+        got = greedy[r].numpy()
+        if level == "ua" and want[0] != 0:
+            got, want = got[:1], want[:1]
+        assert np.array_equal(np.where(got < 0, -1, got), want) and glogp[r].item() == pytest.approx(lp, abs=1e-4)
+
+
+# ---------------------------------------------------------------------------------- sequences
+def test_chunk_positions_cut_at_track_changes_and_flagged_starts():
+    track = np.array([0, 0, 0, 0, 0, 1, 1, 1])
+    starts = np.array([1, 0, 0, 1, 0, 0, 0, 1], bool)  # track 1's first entry starts a chunk unflagged
+    chunk, pos = chunk_positions(track, starts)
+    assert chunk.tolist() == [0, 0, 0, 1, 1, 2, 2, 3] and pos.tolist() == [0, 1, 2, 0, 1, 0, 1, 0]
+
+
+def test_a_rollout_is_cut_into_sequences_aligned_with_episode_resets(tmp_path):
+    cfg = tiny_config(tmp_path, rollout_steps=60)  # 18-step episodes: every env resets in the rollout
+    levels = levels_for(cfg)
+    sc = scenario_for(cfg)
+    torch.manual_seed(0)
+    models = build_models(cfg, levels, sc)
+    collector = Collector(cfg, levels, sc, models)
+    transitions, table, stats = collector.collect(models)
+    assert stats["episodes"] >= cfg.num_envs
+    for level in ("cca", "ba", "ua"):
+        tr, m = transitions[level], models[level]
+        assert tr["closed"].all(), "every transition is closed (next decision, episode end or rollout end)"
+        seq = make_sequences(tr, cfg, m, None)
+        valid = seq["valid"]
+        assert valid.sum() == len(tr["env"]) and valid.shape[1] == cfg.seq_len
+        # an episode's first decision only ever opens a sequence, and its stored state is the reset state
+        assert not seq["episode_first"][:, 1:].any()
+        opens = seq["episode_first"][:, 0]
+        assert opens.sum() > 0 and (seq["actor_h"][torch.from_numpy(opens)] == 0).all()
+        # valid entries are a prefix of each sequence
+        assert (np.diff(valid.astype(int), axis=1) <= 0).all()
+        # replaying each sequence from its stored state reproduces the collected log-probabilities
+        obs, mask = torch.from_numpy(seq["obs"]), torch.from_numpy(seq["mask"])
+        with torch.no_grad():
+            logits, _ = m.run_actors(m.actors, obs, mask, (seq["actor_h"], seq["actor_c"]), torch.from_numpy(seq["agent"]))
+            logp, _ = m.heads.log_prob_entropy(logits, mask, torch.from_numpy(seq["action"]))
+        assert np.allclose(logp.numpy()[valid], seq["logp_old"][valid], atol=1e-5)
+
+
+# ---------------------------------------------------------------------------------- checkpoints
+def test_checkpoint_then_resume_gives_the_same_next_update(tmp_path):
+    cfg = tiny_config(tmp_path, total_updates=2, checkpoint_every=1)
+    train(cfg, tmp_path / "straight", quiet=True, export=False)
+    train(cfg, tmp_path / "resumed", quiet=True, export=False, stop_after=1)
+    train(cfg, tmp_path / "resumed", resume=True, quiet=True, export=False)
+    a = torch.load(tmp_path / "straight" / "checkpoint.pt", weights_only=False)
+    b = torch.load(tmp_path / "resumed" / "checkpoint.pt", weights_only=False)
+    assert a["update"] == b["update"] == 2
+    for level in ("cca", "ba", "ua"):
+        for part in ("actors", "critics", "behaviour"):
+            for k, v in a["models"][level][part].items():
+                assert torch.equal(v, b["models"][level][part][k]), (level, part, k)
+    rows_a = (tmp_path / "straight" / "metrics.csv").read_text().splitlines()
+    rows_b = (tmp_path / "resumed" / "metrics.csv").read_text().splitlines()
+    assert len(rows_a) == len(rows_b) == 3
+    col = rows_a[0].split(",").index("ua_policy_loss")
+    assert rows_a[2].split(",")[col] == rows_b[2].split(",")[col]
+
+
+def test_config_errors_name_the_field():
+    with pytest.raises(TrainConfigError, match="old_policy"):
+        tiny_config(old_policy="sometimes")
+    with pytest.raises(TrainConfigError, match="num_minibatchs"):
+        tiny_config(num_minibatchs=3)
+    with pytest.raises(TrainConfigError, match="validation.seeds"):
+        tiny_config(validation={"seeds": [0, 19]})  # evaluation seeds are never validation seeds
+
+
+# ---------------------------------------------------------------------------------- export
+def test_export_equals_eager_over_1000_steps_and_runs_as_hmappo(tmp_path):
+    cfg = tiny_config(tmp_path=None, suite="scale-small", total_updates=1)
+    run = tmp_path / "run"
+    train(cfg, run, quiet=True, export=False)
+    meta = export_run(run, tmp_path / "policy", check_steps=1000)
+    check = meta["export_check"]
+    assert check["sim_steps"] >= 1000 and check["max_prob_diff"] < 1e-5
+    assert check["decisions"]["ua"] >= 1000 and check["decisions"]["cca"] > 0 and check["decisions"]["ba"] > 0
+    on_disk = json.loads((tmp_path / "policy" / "policy.json").read_text())
+    assert on_disk["config"]["name"] == "smoke" and on_disk["commit"] and on_disk["levels"]["ua"]["files"]
+    module = torch.jit.load(str(tmp_path / "policy" / "ua_0.pt"))  # nothing but torch needed
+    logits, state = module(torch.zeros(1, 29), torch.ones(1, 10, dtype=torch.bool), module.initial_state(1))
+    assert logits.shape == (1, 10)
+    from sim_node.scenario import load_scenario
+    method = make_method(f"hmappo={tmp_path / 'policy'}", load_scenario("scale-small"))
+    result = method.run(10000)
+    assert result.metrics["method"] == "hmappo" and result.metrics["steps"] > 0

@@ -1,0 +1,624 @@
+"""H-MAPPO-LSTM training, plain PyTorch (paper §4, Algorithm A1). Read top to bottom:
+
+    python training/train.py --config training/configs/hmappo.yaml --out RUN_DIR [--resume]
+
+1. Collect a rollout of `rollout_steps` simulation steps from `num_envs` environments
+   (hierarchy/vec_env.py). Each level's agents act at their own decision steps (CCA every 6,
+   BAs every 2, UAs every step, plus events); a decision is one transition of its agent's track,
+   closed at the agent's next decision with the level reward summed over the interval and the
+   elapsed steps (discount gamma ** elapsed). Null rows (nothing feasible: a failed UAV under
+   repair, a BA with nothing to assign) are no samples and leave the recurrent state as it is.
+   An episode's end closes every open transition: terminated -> no bootstrap, time limit ->
+   bootstrapped with the critic's value of the final state; the rollout's end is bootstrapped
+   the same way. Recurrent states are reset at episode ends and stored at each sequence start.
+2. Per level, GAE over each track (training/ppo.py::gae), returns = A + V; ValueNorm.
+3. Tracks cut into sequences of `seq_len` decisions (never across an episode start), padded.
+4. `epochs` passes, each of `num_minibatches` mini-batches of sequences drawn with probability
+   proportional to their mean |advantage| (current rollout only); per level, PPO clip loss with
+   entropy bonus on the actor optimiser, MSE on the normalised value target on the critic
+   optimiser, grad-norm clip, cosine lr.
+5. Old (behaviour) policy: hard copy, or the paper's soft update tau.
+6. Log (CSV, optional TensorBoard), validate on seeds 10000+ every N updates, checkpoint.
+
+Critic input (docs/training.md): the paper's 367 global vector (hierarchy/centralised.py, built
+once per environment step) plus the agent's one-hot id for the BA and UA critics (CCA 367, BA 370,
+UA 377 at the benchmark). The id makes a shared critic's value that of the agent's own reward; its
+first layer is the global projection (once per step, shared by every agent) plus a per-agent vector.
+The id rather than the agent's own observation, because a time-limit or rollout-end bootstrap then
+needs only the final global state, which the environment reports, so every bootstrap is exact.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import math
+import pickle
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+if __package__ in (None, ""):  # `python training/train.py`: make the repository importable
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import msgspec
+import numpy as np
+import torch
+import yaml
+
+from hierarchy.config import load_levels
+from hierarchy.obs_spec import level_specs
+from hierarchy.vec_env import LEVELS, HierarchyVecEnv
+from sim_node.scenario import load_scenario
+from training.config import TrainConfig, load_config, to_dict
+from training.networks import Actor, Critic
+from training.ppo import (Heads, ValueNorm, chunk_positions, explained_variance, gae, normalise_advantages,
+                          ppo_policy_loss)
+
+
+# ====================================================================================== models
+class LevelModels:
+    """One level's actors (per agent, shared, or shared with ids), their behaviour copies, its
+    critic(s) and optimisers."""
+
+    def __init__(self, level: str, spec: dict, n_agents: int, critic_inputs: int, cfg: TrainConfig):
+        a, c = cfg.actor, cfg.critic
+        self.level, self.n_agents = level, n_agents
+        self.heads = Heads(level, spec["heads"])
+        self.per_agent_actors = cfg.actors == "per_agent" and n_agents > 1
+        ids = n_agents if cfg.actors == "shared_id" and n_agents > 1 else 0
+        n_actors = n_agents if self.per_agent_actors else 1
+        self.actors = torch.nn.ModuleList(Actor(spec, a.hidden, a.layers, tuple(a.fc), a.channels, a.vector_hidden,
+                                                a.core, ids) for _ in range(n_actors))
+        self.behaviour = copy.deepcopy(self.actors)  # theta_old, the policy that collects (Algorithm A1)
+        self.per_agent_critics = cfg.critics == "per_agent" and n_agents > 1
+        n_critics = n_agents if self.per_agent_critics else 1
+        critic_ids = n_agents if n_agents > 1 and not self.per_agent_critics else 0
+        self.critics = torch.nn.ModuleList(Critic(critic_inputs, c.hidden, c.layers, tuple(c.fc), critic_ids, c.core)
+                                           for _ in range(n_critics))
+        self.actor_opt = torch.optim.Adam(self.actors.parameters(), lr=cfg.lr_actor, eps=1e-5)
+        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.lr_critic, eps=1e-5)
+        self.value_norm = ValueNorm() if cfg.value_norm else None
+        self.critic_size = critic_inputs + critic_ids
+
+    def actor_state(self, n):
+        return self.actors[0].initial_state(n)
+
+    def critic_state(self, n):
+        return self.critics[0].initial_state(n)
+
+    def run_actors(self, actors, obs, mask, state, agent):
+        """Sequences (n, T, ...) through the right actor per row; state (h, c) of (n, layers, hidden)."""
+        if not self.per_agent_actors:
+            return actors[0].forward_sequence(obs, mask, state, agent)
+        logits = obs.new_zeros(*obs.shape[:2], mask.shape[-1])
+        h, c = state[0].clone(), state[1].clone()
+        for k in torch.unique(agent).tolist():
+            i = (agent == k).nonzero()[:, 0]
+            lk, (hk, ck) = actors[k].forward_sequence(obs[i], mask[i], (state[0][i], state[1][i]))
+            logits = logits.index_copy(0, i, lk)
+            h, c = h.index_copy(0, i, hk), c.index_copy(0, i, ck)
+        return logits, (h, c)
+
+    def run_critics(self, projected, state, agent):
+        """projected: per critic, (n, T, hidden) global projections (rows already gathered)."""
+        if not self.per_agent_critics:
+            return self.critics[0].forward_projected(projected[0], state, agent if self.n_agents > 1 else None)
+        values = projected[0].new_zeros(projected[0].shape[:2])
+        h, c = state[0].clone(), state[1].clone()
+        for k in torch.unique(agent).tolist():
+            i = (agent == k).nonzero()[:, 0]
+            vk, (hk, ck) = self.critics[k].forward_projected(projected[k][i], (state[0][i], state[1][i]))
+            values = values.index_copy(0, i, vk)
+            h, c = h.index_copy(0, i, hk), c.index_copy(0, i, ck)
+        return values, (h, c)
+
+    def project(self, critic_in: torch.Tensor) -> list:
+        """The critics' global projection of each environment's critic input, once per step."""
+        return [critic.project(critic_in) for critic in self.critics]
+
+    def to_value(self, normalised: np.ndarray) -> np.ndarray:
+        return self.value_norm.denormalise(normalised) if self.value_norm else normalised
+
+    def update_behaviour(self, cfg: TrainConfig) -> None:
+        with torch.no_grad():
+            for old, new in zip(self.behaviour.parameters(), self.actors.parameters()):
+                if cfg.old_policy == "hard":
+                    old.copy_(new)
+                else:
+                    old.lerp_(new, cfg.tau)
+
+    def state_dict(self) -> dict:
+        return {"actors": self.actors.state_dict(), "behaviour": self.behaviour.state_dict(),
+                "critics": self.critics.state_dict(), "actor_opt": self.actor_opt.state_dict(),
+                "critic_opt": self.critic_opt.state_dict(),
+                "value_norm": self.value_norm.state_dict() if self.value_norm else None}
+
+    def load_state_dict(self, d: dict) -> None:
+        self.actors.load_state_dict(d["actors"])
+        self.behaviour.load_state_dict(d["behaviour"])
+        self.critics.load_state_dict(d["critics"])
+        self.actor_opt.load_state_dict(d["actor_opt"])
+        self.critic_opt.load_state_dict(d["critic_opt"])
+        if self.value_norm:
+            self.value_norm.load_state_dict(d["value_norm"])
+
+
+def levels_for(cfg: TrainConfig):
+    """levels.yaml, with the config's alpha override (A5)."""
+    levels = load_levels()
+    if cfg.alpha is not None:
+        ba = msgspec.structs.replace(levels.rewards.ba, alpha=cfg.alpha)
+        levels = msgspec.structs.replace(levels, rewards=msgspec.structs.replace(levels.rewards, ba=ba))
+    return levels
+
+
+def scenario_for(cfg: TrainConfig):
+    return load_scenario(path=cfg.scenario_file) if cfg.scenario_file else load_scenario(cfg.suite)
+
+
+def build_models(cfg: TrainConfig, levels, scenario) -> dict:
+    specs = level_specs(levels, scenario.name)
+    caps = levels.capacities_for(scenario.name)
+    n_agents = {"cca": 1, "ba": scenario.n_bases, "ua": scenario.n_uavs}
+    return {lv: LevelModels(lv, specs[lv], n_agents[lv], caps.critic, cfg) for lv in LEVELS}
+
+
+# ====================================================================================== collection
+class Collector:
+    """The environments and everything that lives across rollouts: each agent's actor and critic
+    state, the episode statistics, the sampling generator. Pickled whole into a checkpoint, so a
+    resumed run continues the very same episodes."""
+
+    def __init__(self, cfg: TrainConfig, levels, scenario, models: dict):
+        self.cfg = cfg
+        self.venv = HierarchyVecEnv(scenario, cfg.num_envs, levels, seed=np.random.SeedSequence([cfg.seed, 1]))
+        self.venv.reset()
+        B = cfg.num_envs
+        self.n_agents = dict(self.venv.n_agents)
+        self.actor_h = {lv: torch.zeros(B, n, *models[lv].actor_state(1)[0].shape[1:]) for lv, n in self.n_agents.items()}
+        self.actor_c = {lv: torch.zeros_like(h) for lv, h in self.actor_h.items()}
+        self.critic_h = {lv: torch.zeros(B, n, *models[lv].critic_state(1)[0].shape[1:]) for lv, n in self.n_agents.items()}
+        self.critic_c = {lv: torch.zeros_like(h) for lv, h in self.critic_h.items()}
+        self.generator = torch.Generator().manual_seed(cfg.seed)
+        self.episode_return = {lv: np.zeros(B) for lv in LEVELS}  # level reward, mean over its agents
+        self.env_steps = 0
+
+    def collect(self, models: dict) -> tuple[dict, np.ndarray, dict]:
+        """One rollout. Returns per level the transitions (dict of arrays), the critic-input table
+        (steps * B, C) and episode statistics."""
+        cfg, venv, B = self.cfg, self.venv, self.cfg.num_envs
+        T = cfg.rollout_steps
+        table = np.zeros((T, B, venv.caps.critic), np.float32)
+        buf = {lv: _Buffer(T * B * n, models[lv], self.actor_h[lv].shape[2:], self.critic_h[lv].shape[2:])
+               for lv, n in self.n_agents.items()}
+        pending = {lv: np.full((B, n), -1, np.int64) for lv, n in self.n_agents.items()}
+        since = {lv: np.zeros((B, n), np.int64) for lv, n in self.n_agents.items()}
+        stats = {"episodes": 0, "J": [], "return": {lv: [] for lv in LEVELS}, "terminated": 0}
+        for step in range(T):
+            critic_in = torch.from_numpy(venv.critic_inputs().astype(np.float32))  # once per step, all levels
+            table[step] = critic_in.numpy()
+            with torch.no_grad():
+                projected = {lv: models[lv].project(critic_in) for lv in LEVELS}
+            for lv in LEVELS:
+                m, rows = models[lv], venv.observe(lv)
+                actions = np.full((len(rows.env), m.heads.count), -1, np.int64)
+                live = np.flatnonzero(~rows.null)
+                if live.size:
+                    e, a = rows.env[live], rows.agent[live]
+                    et, at = torch.from_numpy(e), torch.from_numpy(a)
+                    obs = torch.from_numpy(rows.obs[live])[:, None]
+                    mask = torch.from_numpy(rows.mask[live])[:, None]
+                    with torch.no_grad():
+                        h0, c0 = self.actor_h[lv][et, at], self.actor_c[lv][et, at]
+                        logits, (h1, c1) = m.run_actors(m.behaviour, obs, mask, (h0, c0), at)
+                        act, logp = m.heads.sample(logits[:, 0], mask[:, 0], generator=self.generator)
+                        ch0, cc0 = self.critic_h[lv][et, at], self.critic_c[lv][et, at]
+                        v, (ch1, cc1) = m.run_critics([p[et][:, None] for p in projected[lv]], (ch0, cc0), at)
+                    value = m.to_value(v[:, 0].numpy().astype(np.float64))
+                    # close each agent's previous transition at this decision
+                    prev = pending[lv][e, a]
+                    closes = prev >= 0
+                    b = buf[lv]
+                    b.close(prev[closes], rows.reward[live][closes], rows.elapsed[live][closes], value[closes],
+                            terminated=False, continues=True)
+                    # a sequence starts at the agent's first decision of the rollout or the episode, or every seq_len
+                    starts = (prev < 0) | rows.first[live] | (since[lv][e, a] >= cfg.seq_len)
+                    since[lv][e, a] = np.where(starts, 1, since[lv][e, a] + 1)
+                    idx = b.add(e, a, step, rows.obs[live], rows.mask[live], act.numpy(), logp.numpy(), value,
+                                v[:, 0].numpy(), starts, (h0, c0), (ch0, cc0), rows.first[live])
+                    pending[lv][e, a] = idx
+                    self.actor_h[lv][et, at], self.actor_c[lv][et, at] = h1, c1
+                    self.critic_h[lv][et, at], self.critic_c[lv][et, at] = ch1, cc1
+                    actions[live] = act.numpy()
+                venv.act(lv, actions)  # the UA level's act steps the simulator
+            self.env_steps += B
+            for lv in LEVELS:
+                self.episode_return[lv] += venv.rewards[lv].mean(axis=1)
+            for end in venv.finished:
+                self._end_episode(end, models, buf, pending, stats)
+        # the rollout's end: every open transition bootstrapped from the state reached (exact, see the docstring)
+        critic_in = torch.from_numpy(venv.critic_inputs().astype(np.float32))
+        for lv in LEVELS:
+            e, a = np.nonzero(pending[lv] >= 0)
+            if e.size:
+                value = self._bootstrap(models[lv], lv, critic_in[e], e, a)
+                elapsed = venv.t[e] - venv.last[lv][e, a]
+                buf[lv].close(pending[lv][e, a], venv.acc[lv][e, a], elapsed, value, terminated=False, continues=False)
+        return {lv: b.finish() for lv, b in buf.items()}, table.reshape(T * B, -1), stats
+
+    def _bootstrap(self, m: LevelModels, lv: str, critic_in: torch.Tensor, e: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """The critic's value of a state that ends a transition without a decision (time limit,
+        rollout end), one step on from each agent's critic state; the state itself is not advanced."""
+        et, at = torch.from_numpy(e), torch.from_numpy(a)
+        with torch.no_grad():
+            v, _ = m.run_critics([p[:, None] for p in m.project(critic_in)],
+                                 (self.critic_h[lv][et, at], self.critic_c[lv][et, at]), at)
+        return m.to_value(v[:, 0].numpy().astype(np.float64))
+
+    def _end_episode(self, end, models, buf, pending, stats) -> None:
+        b = end.env
+        stats["episodes"] += 1
+        stats["terminated"] += int(end.terminated)
+        stats["J"].append(end.metrics["J"])
+        for lv in LEVELS:
+            stats["return"][lv].append(self.episode_return[lv][b])
+            self.episode_return[lv][b] = 0.0
+            agents = np.flatnonzero(pending[lv][b] >= 0)
+            if agents.size:
+                env = np.full(agents.size, b)
+                if end.truncated:
+                    value = self._bootstrap(models[lv], lv, torch.from_numpy(end.critic.astype(np.float32))[None]
+                                            .expand(agents.size, -1), env, agents)
+                else:
+                    value = np.zeros(agents.size)
+                buf[lv].close(pending[lv][b, agents], end.reward[lv][agents], end.elapsed[lv][agents], value,
+                              terminated=end.terminated, continues=False)
+            pending[lv][b] = -1
+            for s in (self.actor_h, self.actor_c, self.critic_h, self.critic_c):
+                s[lv][b] = 0.0  # recurrent state reset at the episode's end
+
+
+class _Buffer:
+    """One level's transitions of a rollout, in the order they were taken, with the recurrent
+    states stored at sequence starts only."""
+
+    def __init__(self, capacity: int, m: LevelModels, actor_shape, critic_shape):
+        self.n = 0
+        self.cap = capacity
+        self.f = {k: np.zeros(capacity, t) for k, t in (
+            ("env", np.int64), ("agent", np.int64), ("step", np.int64), ("logp", np.float32), ("value", np.float64),
+            ("value_norm", np.float32), ("starts", bool), ("reward", np.float64), ("elapsed", np.int64),
+            ("next_value", np.float64), ("terminated", bool), ("continues", bool), ("closed", bool),
+            ("first", bool))}
+        self.obs, self.mask, self.action = [], [], []
+        self.states: list = []  # (index, actor h, actor c, critic h, critic c) of each sequence start
+
+    def add(self, env, agent, step, obs, mask, action, logp, value, value_norm, starts, actor_state, critic_state,
+            first):
+        k = len(env)
+        idx = np.arange(self.n, self.n + k)
+        f = self.f
+        f["env"][idx], f["agent"][idx], f["step"][idx] = env, agent, step
+        f["logp"][idx], f["value"][idx], f["value_norm"][idx], f["starts"][idx] = logp, value, value_norm, starts
+        f["first"][idx] = first
+        self.obs.append(obs)
+        self.mask.append(mask)
+        self.action.append(action)
+        s = np.flatnonzero(starts)
+        if s.size:
+            self.states.append((idx[s], actor_state[0][s], actor_state[1][s], critic_state[0][s], critic_state[1][s]))
+        self.n += k
+        return idx
+
+    def close(self, idx, reward, elapsed, next_value, terminated, continues):
+        f = self.f
+        f["reward"][idx], f["elapsed"][idx], f["next_value"][idx] = reward, elapsed, next_value
+        f["terminated"][idx], f["continues"][idx], f["closed"][idx] = terminated, continues, True
+
+    def finish(self) -> dict:
+        n = self.n
+        out = {k: v[:n] for k, v in self.f.items()}
+        if n:
+            out["obs"], out["mask"], out["action"] = (np.concatenate(x) for x in (self.obs, self.mask, self.action))
+            idx = np.concatenate([s[0] for s in self.states])
+            out["state_index"] = idx
+            out["states"] = [torch.cat([s[j] for s in self.states]) for j in range(1, 5)]
+        return out
+
+
+# ====================================================================================== update
+def make_sequences(tr: dict, cfg: TrainConfig, m: LevelModels, reward_clip: float | None) -> dict | None:
+    """GAE per track, then the tracks cut into padded sequences (n_seq, seq_len, ...)."""
+    n = len(tr["env"])
+    if n == 0:
+        return None
+    track = tr["env"] * m.n_agents + tr["agent"]
+    order = np.argsort(track, kind="stable")  # each track's decisions in time order, tracks contiguous
+    reward = tr["reward"][order]
+    if reward_clip:
+        cap = reward_clip * tr["elapsed"][order]
+        reward = np.clip(reward, -cap, cap)
+    adv, ret = gae(reward, tr["elapsed"][order], tr["value"][order], tr["next_value"][order],
+                   tr["terminated"][order], tr["continues"][order], cfg.gamma, cfg.gae_lambda)
+    if m.value_norm:
+        m.value_norm.update(ret)
+    starts = tr["starts"][order]
+    chunk, pos = chunk_positions(track[order], starts)
+    n_seq, L = int(chunk.max()) + 1, cfg.seq_len
+    if pos.max() >= L:
+        raise AssertionError("a sequence longer than seq_len: sequence starts were not stored every seq_len")
+
+    def padded(x, fill=0):
+        out = np.full((n_seq, L, *x.shape[1:]), fill, x.dtype)
+        out[chunk, pos] = x[order]
+        return out
+
+    valid = padded(np.ones(n, bool), False)
+    # a decision with one feasible action has log-prob 0 whatever the weights: no policy sample
+    choice = padded(m.heads.has_choice(tr["mask"]), False)
+    seq = {"obs": padded(tr["obs"]), "mask": padded(tr["mask"], False), "action": padded(tr["action"], -1),
+           "logp_old": padded(tr["logp"]), "valid": valid, "choice": choice,
+           "table_index": padded(tr["step"] * cfg.num_envs + tr["env"]),
+           "value_old": padded(tr["value"]), "returns": padded(ret), "adv_raw": padded(adv)}
+    seq["adv"] = normalise_advantages(seq["adv_raw"], choice)
+    seq["target"] = m.value_norm.normalise(seq["returns"]) if m.value_norm else seq["returns"]
+    first = np.flatnonzero(pos == 0)  # the sorted position of each sequence's first decision
+    seq["agent"] = tr["agent"][order][first]
+    seq["episode_first"] = padded(tr["first"], False)
+    # the recurrent states stored at the sequence starts, in sequence order
+    where = np.full(n, -1, np.int64)
+    where[tr["state_index"]] = np.arange(len(tr["state_index"]))
+    pick = where[order[first]]
+    if (pick < 0).any():
+        raise AssertionError("a sequence start without a stored recurrent state")
+    seq["actor_h"], seq["actor_c"], seq["critic_h"], seq["critic_c"] = (s[torch.from_numpy(pick)] for s in tr["states"])
+    seq["priority"] = np.abs(seq["adv_raw"]).sum(1) / valid.sum(1)
+    return seq
+
+
+def lr_at(cfg: TrainConfig, update: int, start: float) -> float:
+    """Cosine from `start` to `lr_final` over total_updates (paper §5.2)."""
+    return cfg.lr_final + 0.5 * (start - cfg.lr_final) * (1 + math.cos(math.pi * min(update, cfg.total_updates) / cfg.total_updates))
+
+
+def update_level(m: LevelModels, seq: dict, table: torch.Tensor, cfg: TrainConfig, generator: torch.Generator) -> dict:
+    """`epochs` x `num_minibatches` PPO steps on one level's sequences; returns mean statistics."""
+    t = {k: (torch.from_numpy(v) if isinstance(v, np.ndarray) else v) for k, v in seq.items()}
+    n_seq = t["obs"].shape[0]
+    per_batch = max(1, math.ceil(n_seq / cfg.num_minibatches))
+    priority = t["priority"].double() + 1e-8
+    logs = {"policy_loss": [], "value_loss": [], "entropy": [], "clip_frac": [], "approx_kl": []}
+    for _ in range(cfg.epochs):
+        for _ in range(cfg.num_minibatches):
+            i = torch.multinomial(priority, per_batch, replacement=True, generator=generator)
+            valid = t["valid"][i].float()
+            logits, _ = m.run_actors(m.actors, t["obs"][i], t["mask"][i], (t["actor_h"][i], t["actor_c"][i]), t["agent"][i])
+            logp, entropy = m.heads.log_prob_entropy(logits, t["mask"][i], t["action"][i])
+            choice = t["choice"][i].float()
+            pg_loss, clip_frac, approx_kl = ppo_policy_loss(logp, t["logp_old"][i], t["adv"][i].float(), choice, cfg.clip)
+            entropy_mean = (entropy * choice).sum() / choice.sum().clamp(min=1)
+            m.actor_opt.zero_grad()
+            (pg_loss - cfg.entropy_coef * entropy_mean).backward()
+            torch.nn.utils.clip_grad_norm_(m.actors.parameters(), cfg.max_grad_norm)
+            m.actor_opt.step()
+
+            rows = table[t["table_index"][i]]  # (mb, L, C): the global critic input, built once per env step
+            values, _ = m.run_critics(m.project(rows), (t["critic_h"][i], t["critic_c"][i]), t["agent"][i])
+            value_loss = (((values - t["target"][i].float()) ** 2) * valid).sum() / valid.sum().clamp(min=1)
+            m.critic_opt.zero_grad()
+            value_loss.backward()
+            torch.nn.utils.clip_grad_norm_(m.critics.parameters(), cfg.max_grad_norm)
+            m.critic_opt.step()
+            for k, v in (("policy_loss", pg_loss), ("value_loss", value_loss), ("entropy", entropy_mean),
+                         ("clip_frac", clip_frac), ("approx_kl", approx_kl)):
+                logs[k].append(float(v.detach()))
+    out = {k: float(np.mean(v)) for k, v in logs.items()}
+    valid = seq["valid"]
+    out["explained_variance"] = explained_variance(seq["value_old"][valid], seq["returns"][valid])
+    out["samples"] = int(valid.sum())
+    out["choices"] = int(seq["choice"].sum())
+    return out
+
+
+# ====================================================================================== validation
+def validate(models: dict, cfg: TrainConfig, levels, scenario, replace_random: tuple = ()) -> dict:
+    """Play of the current actors on the validation seeds, one episode each: argmax (as
+    `hmappo=DIR`), or sampled with a fixed seed when `validation.greedy` is false; the actors
+    batched over environments (the exported policies run each agent at batch 1; the same math,
+    last bits aside). Levels in `replace_random` play uniformly over their masks instead."""
+    lo, hi = cfg.validation.seeds
+    seeds = list(range(lo, hi + 1))
+    venv = HierarchyVecEnv(scenario, len(seeds), levels, seed=0)
+    venv.reset(seeds)
+    state = {lv: [torch.zeros(len(seeds), n, *models[lv].actor_state(1)[0].shape[1:]) for _ in range(2)]
+             for lv, n in venv.n_agents.items()}
+    results: dict[int, dict] = {}
+    limit = cfg.validation.max_steps or scenario.step_limit
+    rng = torch.Generator().manual_seed(12345)
+    for _ in range(limit):
+        for lv in LEVELS:
+            m, rows = models[lv], venv.observe(lv)
+            actions = np.full((len(rows.env), m.heads.count), -1, np.int64)
+            live = np.flatnonzero(~rows.null)
+            if live.size:
+                et, at = torch.from_numpy(rows.env[live]), torch.from_numpy(rows.agent[live])
+                mask = torch.from_numpy(rows.mask[live])
+                with torch.no_grad():
+                    if lv in replace_random:
+                        act, _ = m.heads.sample(torch.zeros(mask.shape), mask, generator=rng)
+                    else:
+                        h, c = state[lv][0][et, at], state[lv][1][et, at]
+                        logits, (h, c) = m.run_actors(m.actors, torch.from_numpy(rows.obs[live])[:, None], mask[:, None],
+                                                      (h, c), at)
+                        state[lv][0][et, at], state[lv][1][et, at] = h, c
+                        act, _ = m.heads.sample(logits[:, 0], mask, greedy=cfg.validation.greedy, generator=rng)
+                actions[live] = act.numpy()
+            venv.act(lv, actions)
+        for end in venv.finished:
+            if end.env not in results:
+                results[end.env] = end.metrics
+            for lv in LEVELS:
+                state[lv][0][end.env] = state[lv][1][end.env] = 0.0
+        if len(results) == len(seeds):
+            break
+    for b in range(len(seeds)):  # cut short by max_steps: counted as timed out at the step limit
+        results.setdefault(b, {"J": float("nan"), "mission_time_min": float("nan"), "containment_pct": float("nan")})
+    J = np.array([results[b]["J"] for b in range(len(seeds))])
+    return {"val_J_median": float(np.median(J)), "val_J_mean": float(np.mean(J)),
+            "val_completion_min_median": float(np.median([results[b]["mission_time_min"] for b in results])),
+            "val_containment_mean": float(np.mean([results[b]["containment_pct"] for b in results])),
+            "val_seeds": f"{lo}-{hi}"}
+
+
+# ====================================================================================== run
+def git_commit() -> str:
+    from training.export import _commit
+    return _commit()
+
+
+class Logger:
+    """metrics.csv (one row per update, columns fixed by the first row) and optionally TensorBoard."""
+
+    def __init__(self, run_dir: Path, tensorboard: bool):
+        self.path = run_dir / "metrics.csv"
+        self.fields = None
+        self.tb = None
+        if tensorboard:
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+                self.tb = SummaryWriter(str(run_dir / "tb"))
+            except ImportError:
+                print("tensorboard is not installed: CSV only", file=sys.stderr)
+
+    def write(self, row: dict) -> None:
+        if self.fields is None:
+            self.fields = list(row)
+            if not self.path.exists() or self.path.stat().st_size == 0:
+                with open(self.path, "w", newline="") as f:
+                    csv.writer(f).writerow(self.fields)
+        with open(self.path, "a", newline="") as f:
+            csv.DictWriter(f, self.fields, extrasaction="ignore").writerow(row)
+        if self.tb:
+            for k, v in row.items():
+                if isinstance(v, (int, float)) and math.isfinite(v):
+                    self.tb.add_scalar(k, v, row["env_steps"])
+
+
+def save_checkpoint(path: Path, update: int, models: dict, collector: Collector, generator: torch.Generator) -> None:
+    tmp = path.with_suffix(".tmp")
+    torch.save({"update": update, "models": {lv: m.state_dict() for lv, m in models.items()},
+                "collector": pickle.dumps(collector), "generator": generator.get_state(),
+                "torch_rng": torch.get_rng_state()}, tmp)
+    tmp.replace(path)
+
+
+def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False, export: bool = True,
+          stop_after: int | None = None) -> dict:
+    """Train (or resume) into run_dir; `stop_after` stops after that many updates of this call
+    (checkpointed), as an interrupted run would."""
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(cfg.torch_threads)
+    torch.manual_seed(cfg.seed)
+    levels = levels_for(cfg)
+    scenario = scenario_for(cfg)
+    models = build_models(cfg, levels, scenario)
+    ckpt_path = run_dir / "checkpoint.pt"
+    start = 0
+    generator = torch.Generator().manual_seed(cfg.seed + 1)
+    if resume and ckpt_path.exists():
+        ck = torch.load(ckpt_path, weights_only=False)
+        for lv, m in models.items():
+            m.load_state_dict(ck["models"][lv])
+        collector = pickle.loads(ck["collector"])
+        generator.set_state(ck["generator"])
+        torch.set_rng_state(ck["torch_rng"])
+        start = ck["update"]
+    else:
+        collector = Collector(cfg, levels, scenario, models)
+        (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+        (run_dir / "commit.txt").write_text(git_commit() + "\n")
+        (run_dir / "metrics.csv").unlink(missing_ok=True)
+    logger = Logger(run_dir, cfg.tensorboard)
+    t_run = time.perf_counter()
+    last_val: dict = {}
+    row: dict = {}
+    for update in range(start, cfg.total_updates):
+        for m in models.values():
+            for g in m.actor_opt.param_groups:
+                g["lr"] = lr_at(cfg, update, cfg.lr_actor)
+            for g in m.critic_opt.param_groups:
+                g["lr"] = lr_at(cfg, update, cfg.lr_critic)
+        t0 = time.perf_counter()
+        transitions, table, stats = collector.collect(models)
+        t1 = time.perf_counter()
+        table = torch.from_numpy(table)
+        row = {"update": update + 1, "env_steps": collector.env_steps, "episodes": stats["episodes"],
+               "train_J_mean": float(np.mean(stats["J"])) if stats["J"] else float("nan"),
+               "terminated_share": stats["terminated"] / stats["episodes"] if stats["episodes"] else float("nan")}
+        for lv in LEVELS:
+            row[f"{lv}_return"] = float(np.mean(stats["return"][lv])) if stats["return"][lv] else float("nan")
+            seq = make_sequences(transitions[lv], cfg, models[lv], cfg.reward_clip.get(lv))
+            if seq is None or lv not in cfg.trained_levels:
+                continue
+            for k, v in update_level(models[lv], seq, table, cfg, generator).items():
+                row[f"{lv}_{k}"] = v
+            models[lv].update_behaviour(cfg)
+        t2 = time.perf_counter()
+        row.update({"collect_s": t1 - t0, "update_s": t2 - t1, "collect_steps_per_s": cfg.rollout_steps * cfg.num_envs / (t1 - t0),
+                    "steps_per_s": cfg.rollout_steps * cfg.num_envs / (t2 - t0), "wall_s": time.perf_counter() - t_run,
+                    "lr_actor": lr_at(cfg, update, cfg.lr_actor)})
+        done = update + 1 == cfg.total_updates or (cfg.time_limit_min and row["wall_s"] > 60 * cfg.time_limit_min)
+        interrupted = stop_after is not None and update + 1 - start >= stop_after
+        if (update + 1) % cfg.validation.every_updates == 0 or done:
+            last_val = validate(models, cfg, levels, scenario)
+            row.update(last_val)
+        logger.write(row)
+        if not quiet:
+            left = (cfg.total_updates - update - 1) * row["wall_s"] / max(1, update + 1 - start)
+            print(f"update {update + 1}/{cfg.total_updates}  env-steps {collector.env_steps}  "
+                  f"{row['steps_per_s']:.0f} steps/s (collect {row['collect_steps_per_s']:.0f})  ETA {left / 60:.1f} min  "
+                  f"train J {row['train_J_mean']:.1f}" + (f"  val J median {last_val['val_J_median']:.1f}" if "val_J_median" in row else ""),
+                  flush=True)
+        if (update + 1) % cfg.checkpoint_every == 0 or done or interrupted:
+            save_checkpoint(ckpt_path, update + 1, models, collector, generator)
+        if done or interrupted:
+            break
+    result = {"run_dir": str(run_dir), "last": row, "validation": last_val}
+    if export:
+        from training.export import export_run
+        export_run(run_dir, run_dir / "policy")
+    return result
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="training/train.py", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--config", required=True)
+    p.add_argument("--out", required=True, metavar="RUN_DIR")
+    p.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.pt")
+    p.add_argument("--no-export", action="store_true", help="skip the policy folder at the end")
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=YAML", help="override a config field")
+    args = p.parse_args(argv)
+    override = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        value = yaml.safe_load(value)
+        try:  # YAML 1.1 reads 3e-3 as a string
+            value = float(value) if isinstance(value, str) else value
+        except ValueError:
+            pass
+        override[key] = value
+    cfg = load_config(args.config, **override)
+    if args.resume and (Path(args.out) / "config.yaml").exists():
+        cfg = load_config(Path(args.out) / "config.yaml")
+    train(cfg, args.out, resume=args.resume, quiet=args.quiet, export=not args.no_export)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
