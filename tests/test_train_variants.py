@@ -1,0 +1,52 @@
+"""Every variant config (ablations A3-A5, soft old-policy update, shared actor with ids, scale-large)
+trains one tiny update and exports on the same code path, and is the variant it says."""
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from training.config import from_dict, load_config, to_dict  # noqa: E402
+from training.export import export_run  # noqa: E402
+from training.train import build_models, levels_for, scenario_for, train  # noqa: E402
+
+torch.set_num_threads(1)
+TINY = {"num_envs": 2, "rollout_steps": 20, "total_updates": 1, "torch_threads": 1, "seq_len": 5,
+        "validation": {"seeds": [10000, 10001], "every_updates": 100, "max_steps": 30},
+        "actor": {"hidden": 16, "layers": 1, "fc": [16, 8], "channels": 4, "vector_hidden": 8},
+        "critic": {"hidden": 16, "layers": 1, "fc": [16, 8, 8]}}
+
+
+def tiny(name):
+    raw = to_dict(load_config(f"training/configs/{name}.yaml"))
+    for k, v in TINY.items():
+        raw[k] = {**raw[k], **v} if isinstance(v, dict) else v
+    return from_dict(raw)
+
+
+@pytest.mark.parametrize("name", ["a3_mlp", "a4_independent_critics", "a5_alpha0", "hmappo_soft", "hmappo_shared",
+                                  "hmappo_large"])
+def test_a_variant_trains_and_exports_on_the_same_code_path(name, tmp_path):
+    cfg = tiny(name)
+    levels, sc = levels_for(cfg), scenario_for(cfg)
+    models = build_models(cfg, levels, sc)
+    ua = models["ua"]
+    if name == "a3_mlp":
+        assert ua.actors[0].core == "mlp" and not hasattr(ua.actors[0], "lstm") and ua.critics[0].core == "mlp"
+    if name == "a4_independent_critics":
+        assert len(ua.critics) == sc.n_uavs and len(models["ba"].critics) == sc.n_bases
+    if name == "a5_alpha0":
+        assert levels.rewards.ba.alpha == 0.0
+    if name == "hmappo_shared":
+        assert len(ua.actors) == 1 and ua.actors[0].agent_embedding is not None
+    if name == "hmappo_large":
+        caps = levels.capacities_for(sc.name)
+        assert (caps.cca_obs, caps.critic, sc.n_bases, sc.n_uavs) == (271, 641, 5, 20)
+    result = train(cfg, tmp_path / "run", quiet=True, export=False)
+    assert result["last"]["ua_samples"] > 0 and result["last"]["ba_samples"] > 0
+    before = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    if name == "hmappo_soft":  # theta_old moved by tau of the step: neither the old nor the new weights
+        new, old = before["models"]["ua"]["actors"], before["models"]["ua"]["behaviour"]
+        k = next(k for k in new if k.endswith("head.weight"))
+        assert not torch.equal(new[k], old[k])
+    meta = export_run(tmp_path / "run", tmp_path / "policy", check_steps=40)
+    assert meta["export_check"]["max_prob_diff"] < 1e-5
