@@ -2,9 +2,15 @@
 TorchScript deployment form (training/networks.py StepActor: two LSTMCells) beside the training
 form (nn.LSTM), per level, with randomly initialised weights of the paper's shape.
 
-    .venv/bin/python bench/bench_policy.py [--calls 3000] [--seed 0]
+    .venv/bin/python bench/bench_policy.py [--calls 3000] [--seed 0] [--table15] [--folder DIR]
 
 Median and p99 per call in ms; the machine's load average is printed with them.
+
+`--table15` adds the paper's Table-15 metric per scale (docs/training.md): the mean decision time
+of all levels per simulation step, UAs every step, BAs every 2, CCA every 6, i.e.
+N x t_UA + M x t_BA / 2 + t_CCA / 6 with every agent at batch 1 (as the nodes run), and the same
+with each level batched over its agents (one call of N rows, one of M rows). `--folder DIR` times
+an exported policy folder (e.g. a trained run's) instead of random weights of the paper's shape.
 """
 
 from __future__ import annotations
@@ -38,7 +44,11 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--calls", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--table15", action="store_true", help="the per-step decision time of all levels, per scale")
+    p.add_argument("--folder", help="a policy folder to time (its suite's capacities); default random weights")
     args = p.parse_args(argv)
+    if args.table15:
+        return table15(args)
     use_one_thread()
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
@@ -69,6 +79,52 @@ def main(argv=None) -> int:
             print(f"{level:>3}: exported TorchScript (LSTMCells) median {np.median(d):.3f} ms, p99 "
                   f"{np.percentile(d, 99):.3f} ms | training form (nn.LSTM) median {np.median(t):.3f} ms, p99 "
                   f"{np.percentile(t, 99):.3f} ms | {sum(x.numel() for x in actor.parameters()):,} parameters")
+    return 0
+
+
+def table15(args) -> int:
+    """Table-15 metric per scale: mean decision time of all levels per simulation step."""
+    from sim_node.scenario import load_scenario
+    from training.export import export_random
+    from training.policy_folder import load_policy_folder
+    use_one_thread()
+    rng = np.random.default_rng(args.seed)
+    levels = load_levels()
+    print(f"Table-15 metric, {torch.get_num_threads()} torch thread, {args.calls} calls per row; load average "
+          f"{os.getloadavg()[0]:.1f}")
+    suites = ["scale-small", "scale-medium", "scale-large"]
+    with tempfile.TemporaryDirectory() as tmp:
+        for suite in suites:
+            sc = load_scenario(suite)
+            if args.folder:
+                folder_path = Path(args.folder)
+            else:
+                folder_path = Path(tmp) / suite
+                export_random(folder_path, suite, args.seed)
+            folder = load_policy_folder(folder_path, levels, suite)
+            specs = level_specs(levels, suite)
+            n = {"cca": 1, "ba": sc.n_bases, "ua": sc.n_uavs}
+            every = {"cca": 6, "ba": 2, "ua": 1}
+            one, batched, parts = 0.0, 0.0, []
+            for level in ("cca", "ba", "ua"):
+                policy = folder.policy(level, 0)
+                spec = specs[level]
+                for rows, out in ((1, "one"), (n[level], "batched")):
+                    obs = rng.random((rows, spec["obs"]), dtype=np.float32)
+                    mask = rng.random((rows, spec["outputs"])) > 0.3
+                    state = policy.initial_state(rows)
+                    timed(lambda: policy(obs, mask, state), 200)
+                    t = timed(lambda: policy(obs, mask, state), args.calls)
+                    med = float(np.median(t))
+                    if out == "one":
+                        one += n[level] * med / every[level]
+                        parts.append(f"{level} {med:.3f} ms (p99 {np.percentile(t, 99):.3f}) x{n[level]}/{every[level]}")
+                        if level == "ua":
+                            ua_one = (med, float(np.percentile(t, 99)))
+                    else:
+                        batched += med / every[level]
+            print(f"{suite}: per step, every agent at batch 1: {one:.3f} ms; each level batched: {batched:.3f} ms; "
+                  f"one UAV node's decision: median {ua_one[0]:.3f} ms, p99 {ua_one[1]:.3f} ms  [{'; '.join(parts)}]")
     return 0
 
 

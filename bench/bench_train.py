@@ -1,0 +1,67 @@
+"""Training throughput: env steps/s of whole updates, the collection and update phases apart, and
+wall time per update, for a training config (paper sizes: training/configs/hmappo.yaml).
+
+    .venv/bin/python bench/bench_train.py [--config training/configs/hmappo.yaml] [--updates 3]
+        [--set FIELD=YAML ...]
+
+Runs `--updates` updates of training/train.py (no validation, no export) into a temporary run
+directory, seeded by the config, and prints one line per update and the medians, with the
+machine's load average (other jobs share these 2 cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+import yaml  # noqa: E402
+
+from training.config import load_config  # noqa: E402
+from training.train import train  # noqa: E402
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--config", default="training/configs/hmappo.yaml")
+    p.add_argument("--updates", type=int, default=3)
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=YAML")
+    args = p.parse_args(argv)
+    override = {"total_updates": args.updates, "validation": {"every_updates": 10**6}}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        value = yaml.safe_load(value)
+        try:
+            value = float(value) if isinstance(value, str) else value
+        except ValueError:
+            pass
+        override[key] = value
+    cfg = load_config(args.config, **override)
+    load0 = os.getloadavg()[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        # the last update validates (train.py always validates its final update): not counted below
+        train(cfg, tmp, quiet=True, export=False)
+        rows = list(csv.DictReader(open(Path(tmp) / "metrics.csv")))
+    steps = cfg.rollout_steps * cfg.num_envs
+    print(f"{cfg.name}: suite {cfg.suite}, {cfg.num_envs} envs x {cfg.rollout_steps} steps = {steps} env-steps per "
+          f"update, actors {cfg.actors} (hidden {cfg.actor.hidden}), critic hidden {cfg.critic.hidden}, "
+          f"{cfg.torch_threads} torch threads; load average {load0:.1f} -> {os.getloadavg()[0]:.1f}")
+    for r in rows:
+        print(f"  update {r['update']}: collect {float(r['collect_s']):.1f} s ({float(r['collect_steps_per_s']):.0f} "
+              f"env-steps/s), update {float(r['update_s']):.1f} s, overall {float(r['steps_per_s']):.0f} env-steps/s")
+    collect = np.median([float(r["collect_s"]) for r in rows])
+    update = np.median([float(r["update_s"]) for r in rows])
+    print(f"median: {steps / (collect + update):.0f} env-steps/s overall; collection {steps / collect:.0f} env-steps/s "
+          f"({collect:.1f} s); update phase {update:.1f} s ({steps / update:.0f} env-steps/s); wall per update "
+          f"{collect + update:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
