@@ -480,11 +480,12 @@ def git_commit() -> str:
 
 
 class Logger:
-    """metrics.csv (one row per update, columns fixed by the first row) and optionally TensorBoard."""
+    """metrics.csv, one row per update (the header grows when a later row brings new columns, e.g.
+    the first validation), and optionally TensorBoard."""
 
     def __init__(self, run_dir: Path, tensorboard: bool):
         self.path = run_dir / "metrics.csv"
-        self.fields = None
+        self.rows = list(csv.DictReader(open(self.path))) if self.path.exists() else []
         self.tb = None
         if tensorboard:
             try:
@@ -494,13 +495,14 @@ class Logger:
                 print("tensorboard is not installed: CSV only", file=sys.stderr)
 
     def write(self, row: dict) -> None:
-        if self.fields is None:
-            self.fields = list(row)
-            if not self.path.exists() or self.path.stat().st_size == 0:
-                with open(self.path, "w", newline="") as f:
-                    csv.writer(f).writerow(self.fields)
-        with open(self.path, "a", newline="") as f:
-            csv.DictWriter(f, self.fields, extrasaction="ignore").writerow(row)
+        self.rows.append(row)
+        fields = list(dict.fromkeys(k for r in self.rows for k in r))
+        tmp = self.path.with_suffix(".tmp")
+        with open(tmp, "w", newline="") as f:
+            w = csv.DictWriter(f, fields, restval="")
+            w.writeheader()
+            w.writerows(self.rows)
+        tmp.replace(self.path)
         if self.tb:
             for k, v in row.items():
                 if isinstance(v, (int, float)) and math.isfinite(v):
