@@ -47,6 +47,20 @@ MASKED = -1e9  # the logit of an action the mask rules out
 warnings.filterwarnings("ignore", message=r"`torch\.jit\.(load|save|script)` is deprecated", category=DeprecationWarning)
 
 
+def lstm_step(lstm: nn.LSTM, x: Tensor, h: Tensor, c: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """One step of an nn.LSTM through its weights as cells: x (B, in), h and c (B, layers, hidden)
+    -> top output, new h, new c. The same math as `lstm` on a length-1 sequence (to float
+    rounding), several times faster at small batches on CPU (nn.LSTM's fixed cost per call)."""
+    hs, cs = [], []
+    for k in range(lstm.num_layers):
+        hk, ck = torch.lstm_cell(x, (h[:, k], c[:, k]), getattr(lstm, f"weight_ih_l{k}"), getattr(lstm, f"weight_hh_l{k}"),
+                                 getattr(lstm, f"bias_ih_l{k}"), getattr(lstm, f"bias_hh_l{k}"))
+        hs.append(hk)
+        cs.append(ck)
+        x = hk
+    return x, torch.stack(hs, 1), torch.stack(cs, 1)
+
+
 class SlotCNN(nn.Module):
     """A 1-D CNN over the slots of one entity segment of the observation: two convolutions of
     kernel 1 along the slot axis (written as linear layers over each slot's features, the same
@@ -154,6 +168,9 @@ class Actor(nn.Module):
         if self.core == "mlp":
             return self.head(self.fc(self.mlp(z))).masked_fill(~mask, MASKED), state
         h, c = state
+        if t == 1:  # one step (collection): the cells, nn.LSTM's per-call cost avoided
+            y, h, c = lstm_step(self.lstm, z[:, 0], h, c)
+            return self.head(self.fc(y[:, None])).masked_fill(~mask, MASKED), (h, c)
         y, (h, c) = self.lstm(z, (h.transpose(0, 1).contiguous(), c.transpose(0, 1).contiguous()))
         logits = self.head(self.fc(y)).masked_fill(~mask, MASKED)
         return logits, (h.transpose(0, 1), c.transpose(0, 1))
@@ -277,6 +294,9 @@ class Critic(nn.Module):
         if self.core == "mlp":
             return self.fc(self.mlp(z))[..., 0], state
         h, c = state
+        if z.shape[1] == 1:  # one step: the cells (see lstm_step)
+            y, h, c = lstm_step(self.lstm, z[:, 0], h, c)
+            return self.fc(y[:, None])[..., 0], (h, c)
         y, (h, c) = self.lstm(z, (h.transpose(0, 1).contiguous(), c.transpose(0, 1).contiguous()))
         return self.fc(y)[..., 0], (h.transpose(0, 1), c.transpose(0, 1))
 
