@@ -76,7 +76,7 @@ class TrainConfig(_S):
     critic: CriticConfig = CriticConfig()
     validation: ValidationConfig = ValidationConfig()
     checkpoint_every: int = 10              # updates
-    torch_threads: int = 2                  # this machine's cores
+    torch_threads: int = 2                  # the update phase's threads (this machine's cores); collection uses 1
     tensorboard: bool = False               # needs the tensorboard package (not pinned here)
 
 

@@ -555,7 +555,11 @@ def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False, 
             for g in m.critic_opt.param_groups:
                 g["lr"] = lr_at(cfg, update, cfg.lr_critic)
         t0 = time.perf_counter()
+        # collection is many small calls: one thread (two thrash here, 6x slower measured under
+        # load); the update's large sequence batches get `torch_threads`
+        torch.set_num_threads(1)
         transitions, table, stats = collector.collect(models)
+        torch.set_num_threads(cfg.torch_threads)
         t1 = time.perf_counter()
         table = torch.from_numpy(table)
         row = {"update": update + 1, "env_steps": collector.env_steps, "episodes": stats["episodes"],
@@ -576,7 +580,9 @@ def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False, 
         done = update + 1 == cfg.total_updates or (cfg.time_limit_min and row["wall_s"] > 60 * cfg.time_limit_min)
         interrupted = stop_after is not None and update + 1 - start >= stop_after
         if (update + 1) % cfg.validation.every_updates == 0 or done:
+            torch.set_num_threads(1)
             last_val = validate(models, cfg, levels, scenario)
+            torch.set_num_threads(cfg.torch_threads)
             row.update(last_val)
         logger.write(row)
         if not quiet:
