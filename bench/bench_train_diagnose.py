@@ -1,0 +1,108 @@
+"""Diagnostics of a training run (docs/training.md, 'Does it learn'):
+
+    .venv/bin/python bench/bench_train_diagnose.py RUN_DIR [--steps 300]
+
+1. What the argmax UA picks when it has a choice, on validation seeds 10000-10007 of the run's
+   suite: (options offered, option taken, has a task) -> count (macro heads: 0 goto_water,
+   1 scoop, 2 goto_hotspot, 3 drop, 4 return / stand by).
+2. Does one PPO update move each level's policy towards its advantages: on a fresh rollout of the
+   run's config, the correlation between the change of each policy sample's log-prob over one
+   update and its advantage (positive: the step goes the right way).
+3. Each level replaced by random masked play, the others as trained (sampled, seeded): validation J.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import msgspec  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from hierarchy.vec_env import LEVELS, HierarchyVecEnv  # noqa: E402
+from training.config import load_config  # noqa: E402
+from training.train import (Collector, build_models, levels_for, make_sequences, scenario_for,  # noqa: E402
+                            update_level, validate)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("run_dir")
+    p.add_argument("--steps", type=int, default=300)
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    run = Path(args.run_dir)
+    cfg = load_config(run / "config.yaml")
+    levels, sc = levels_for(cfg), scenario_for(cfg)
+    models = build_models(cfg, levels, sc)
+    ck = torch.load(run / "checkpoint.pt", weights_only=False)
+    for lv, m in models.items():
+        m.load_state_dict(ck["models"][lv])
+    print(f"{run}: update {ck['update']}, suite {sc.name}")
+
+    venv = HierarchyVecEnv(sc, 8, levels, seed=0)
+    venv.reset(list(range(10000, 10008)))
+    state = {lv: [torch.zeros(8, n, *models[lv].actor_state(1)[0].shape[1:]) for _ in range(2)]
+             for lv, n in venv.n_agents.items()}
+    picks = collections.Counter()
+    for _ in range(args.steps):
+        for lv in LEVELS:
+            m, rows = models[lv], venv.observe(lv)
+            actions = np.full((len(rows.env), m.heads.count), -1, np.int64)
+            live = np.flatnonzero(~rows.null)
+            if live.size:
+                et, at = torch.from_numpy(rows.env[live]), torch.from_numpy(rows.agent[live])
+                mask = torch.from_numpy(rows.mask[live])
+                with torch.no_grad():
+                    logits, (h, c) = m.run_actors(m.actors, torch.from_numpy(rows.obs[live])[:, None], mask[:, None],
+                                                  (state[lv][0][et, at], state[lv][1][et, at]), at)
+                    state[lv][0][et, at], state[lv][1][et, at] = h, c
+                    act, _ = m.heads.sample(logits[:, 0], mask, greedy=True)
+                actions[live] = act.numpy()
+                if lv == "ua":
+                    for r in np.flatnonzero(m.heads.has_choice(rows.mask[live])):
+                        offered = tuple(int(x) for x in np.flatnonzero(rows.mask[live][r, :5]))
+                        picks[(offered, int(act[r, 0]), bool(rows.obs[live][r, 0]))] += 1
+            venv.act(lv, actions)
+    print("argmax UA choices (offered, taken, has task): count")
+    for k, v in picks.most_common(10):
+        print(f"  {k}: {v}")
+
+    collector = Collector(msgspec.structs.replace(cfg, num_envs=8), levels, sc, models)
+    transitions, table, _ = collector.collect(models)
+    table = torch.from_numpy(table)
+    gen = torch.Generator().manual_seed(0)
+    for lv in LEVELS:
+        m = models[lv]
+        seq = make_sequences(transitions[lv], cfg, m, cfg.reward_clip.get(lv))
+        if seq is None:
+            continue
+        t = {k: (torch.from_numpy(v) if isinstance(v, np.ndarray) else v) for k, v in seq.items()}
+
+        def logp():
+            with torch.no_grad():
+                logits, _ = m.run_actors(m.actors, t["obs"], t["mask"], (t["actor_h"], t["actor_c"]), t["agent"])
+                return m.heads.log_prob_entropy(logits, t["mask"], t["action"])[0].numpy()
+        before = logp()
+        update_level(m, seq, table, cfg, gen)
+        change = (logp() - before)[seq["choice"]]
+        print(f"{lv}: corr(change of log-prob over one update, advantage) = "
+              f"{np.corrcoef(change, seq['adv'][seq['choice']])[0, 1]:.3f} over {int(seq['choice'].sum())} samples")
+
+    for lv in LEVELS:  # reload: the update above moved the weights
+        models[lv].load_state_dict(ck["models"][lv])
+    sampled = msgspec.structs.replace(cfg, validation=msgspec.structs.replace(cfg.validation, greedy=False))
+    for random_levels in ((), ("cca",), ("ba",), ("ua",), ("cca", "ba", "ua")):
+        r = validate(models, sampled, levels, sc, replace_random=random_levels)
+        print(f"random {list(random_levels) or 'none'}: validation J median {r['val_J_median']:.1f}, "
+              f"mean {r['val_J_mean']:.1f}, containment {r['val_containment_mean']:.1f}% ({r['val_seeds']})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
