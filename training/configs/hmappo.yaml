@@ -27,4 +27,4 @@ actor: {hidden: 256, layers: 2, fc: [128, 64], channels: 32, vector_hidden: 64, 
 critic: {hidden: 512, layers: 2, fc: [256, 128, 64], core: lstm}                              # paper §4.1
 validation: {seeds: [10000, 10019], every_updates: 10, max_steps: 0}   # SPEC: validation seeds
 checkpoint_every: 10
-torch_threads: 2           # the update phase (this machine has 2 cores); collection and validation use 1
+torch_threads: 1           # the update phase; 2 (the cores here) thrash when other jobs share the machine; collection uses 1
