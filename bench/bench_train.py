@@ -53,8 +53,9 @@ def main(argv=None) -> int:
           f"update, actors {cfg.actors} (hidden {cfg.actor.hidden}), critic hidden {cfg.critic.hidden}, "
           f"{cfg.torch_threads} torch threads; load average {load0:.1f} -> {os.getloadavg()[0]:.1f}")
     for r in rows:
+        levels = ", ".join(f"{lv} {float(r[f'{lv}_update_s']):.1f} s" for lv in ("cca", "ba", "ua") if r.get(f"{lv}_update_s"))
         print(f"  update {r['update']}: collect {float(r['collect_s']):.1f} s ({float(r['collect_steps_per_s']):.0f} "
-              f"env-steps/s), update {float(r['update_s']):.1f} s, overall {float(r['steps_per_s']):.0f} env-steps/s")
+              f"env-steps/s), update {float(r['update_s']):.1f} s ({levels}), overall {float(r['steps_per_s']):.0f} env-steps/s")
     collect = np.median([float(r["collect_s"]) for r in rows])
     update = np.median([float(r["update_s"]) for r in rows])
     print(f"median: {steps / (collect + update):.0f} env-steps/s overall; collection {steps / collect:.0f} env-steps/s "

@@ -570,8 +570,10 @@ def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False, 
             seq = make_sequences(transitions[lv], cfg, models[lv], cfg.reward_clip.get(lv))
             if seq is None or lv not in cfg.trained_levels:
                 continue
+            t_level = time.perf_counter()
             for k, v in update_level(models[lv], seq, table, cfg, generator).items():
                 row[f"{lv}_{k}"] = v
+            row[f"{lv}_update_s"] = time.perf_counter() - t_level
             models[lv].update_behaviour(cfg)
         t2 = time.perf_counter()
         row.update({"collect_s": t1 - t0, "update_s": t2 - t1, "collect_steps_per_s": cfg.rollout_steps * cfg.num_envs / (t1 - t0),
