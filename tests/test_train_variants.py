@@ -20,6 +20,8 @@ def tiny(name):
     raw = to_dict(load_config(f"training/configs/{name}.yaml"))
     for k, v in TINY.items():
         raw[k] = {**raw[k], **v} if isinstance(v, dict) else v
+    if name == "hmappo_large":  # 20 UAVs, 30 hotspots with K-means: one environment is enough
+        raw["num_envs"] = 1
     return from_dict(raw)
 
 
