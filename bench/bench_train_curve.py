@@ -1,6 +1,6 @@
 """A run's validation curve from its metrics.csv, as a markdown table (docs/training.md).
 
-    .venv/bin/python bench/train_curve.py RUN_DIR [RUN_DIR ...]
+    .venv/bin/python bench/bench_train_curve.py RUN_DIR [RUN_DIR ...]
 
 One row per validated update: wall minutes, env steps, validation J (median, mean), median
 completion time, mean containment, and the training episodes' mean J of that update.

@@ -1,6 +1,6 @@
 """Diagnostics of a training run (docs/training.md, 'Does it learn'):
 
-    .venv/bin/python bench/bench_train_diagnose.py RUN_DIR [--steps 300]
+    .venv/bin/python bench/bench_train_diagnose.py RUN_DIR [--steps 300] [--seeds 10000-10019]
 
 1. What the argmax UA picks when it has a choice, on validation seeds 10000-10007 of the run's
    suite: (options offered, option taken, has a task) -> count (macro heads: 0 goto_water,
@@ -8,7 +8,8 @@
 2. Does one PPO update move each level's policy towards its advantages: on a fresh rollout of the
    run's config, the correlation between the change of each policy sample's log-prob over one
    update and its advantage (positive: the step goes the right way).
-3. Each level replaced by random masked play, the others as trained (sampled, seeded): validation J.
+3. Each level replaced by random masked play, the others as trained, argmax and sampled (seeded):
+   validation J on `--seeds` (validation seeds only).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run_dir")
     p.add_argument("--steps", type=int, default=300)
+    p.add_argument("--seeds", default="10000-10019", help="validation seeds FIRST-LAST")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     run = Path(args.run_dir)
@@ -96,11 +98,14 @@ def main(argv=None) -> int:
 
     for lv in LEVELS:  # reload: the update above moved the weights
         models[lv].load_state_dict(ck["models"][lv])
-    sampled = msgspec.structs.replace(cfg, validation=msgspec.structs.replace(cfg.validation, greedy=False))
-    for random_levels in ((), ("cca",), ("ba",), ("ua",), ("cca", "ba", "ua")):
-        r = validate(models, sampled, levels, sc, replace_random=random_levels)
-        print(f"random {list(random_levels) or 'none'}: validation J median {r['val_J_median']:.1f}, "
-              f"mean {r['val_J_mean']:.1f}, containment {r['val_containment_mean']:.1f}% ({r['val_seeds']})")
+    lo, hi = (int(x) for x in args.seeds.split("-"))
+    for greedy in (True, False):
+        play = msgspec.structs.replace(cfg, validation=msgspec.structs.replace(cfg.validation, greedy=greedy, seeds=(lo, hi)))
+        for random_levels in ((), ("cca",), ("ba",), ("ua",), ("cca", "ba", "ua")):
+            r = validate(models, play, levels, sc, replace_random=random_levels)
+            print(f"{'argmax' if greedy else 'sampled'}, random {list(random_levels) or 'none'}: validation J median "
+                  f"{r['val_J_median']:.1f}, mean {r['val_J_mean']:.1f}, containment {r['val_containment_mean']:.1f}% "
+                  f"({r['val_seeds']})")
     return 0
 
 
