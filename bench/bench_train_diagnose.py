@@ -75,13 +75,14 @@ def main(argv=None) -> int:
     for k, v in picks.most_common(10):
         print(f"  {k}: {v}")
 
-    collector = Collector(msgspec.structs.replace(cfg, num_envs=8), levels, sc, models)
+    small = msgspec.structs.replace(cfg, num_envs=8)
+    collector = Collector(small, levels, sc, models)
     transitions, table, _ = collector.collect(models)
     table = torch.from_numpy(table)
     gen = torch.Generator().manual_seed(0)
     for lv in LEVELS:
         m = models[lv]
-        seq = make_sequences(transitions[lv], cfg, m, cfg.reward_clip.get(lv))
+        seq = make_sequences(transitions[lv], small, m, cfg.reward_clip.get(lv))
         if seq is None:
             continue
         t = {k: (torch.from_numpy(v) if isinstance(v, np.ndarray) else v) for k, v in seq.items()}
@@ -91,7 +92,7 @@ def main(argv=None) -> int:
                 logits, _ = m.run_actors(m.actors, t["obs"], t["mask"], (t["actor_h"], t["actor_c"]), t["agent"])
                 return m.heads.log_prob_entropy(logits, t["mask"], t["action"])[0].numpy()
         before = logp()
-        update_level(m, seq, table, cfg, gen)
+        update_level(m, seq, table, small, gen)
         change = (logp() - before)[seq["choice"]]
         print(f"{lv}: corr(change of log-prob over one update, advantage) = "
               f"{np.corrcoef(change, seq['adv'][seq['choice']])[0, 1]:.3f} over {int(seq['choice'].sum())} samples")
