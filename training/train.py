@@ -536,9 +536,13 @@ def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False, 
         for lv, m in models.items():
             m.load_state_dict(ck["models"][lv])
         collector = pickle.loads(ck["collector"])
+        if collector.cfg.num_envs != cfg.num_envs:
+            raise ValueError(f"{run_dir}: resumed with num_envs {cfg.num_envs}, the run has {collector.cfg.num_envs}")
+        collector.cfg = cfg
         generator.set_state(ck["generator"])
         torch.set_rng_state(ck["torch_rng"])
         start = ck["update"]
+        (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))  # what it resumes with
     else:
         collector = Collector(cfg, levels, scenario, models)
         (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
@@ -624,8 +628,8 @@ def main(argv=None) -> int:
             pass
         override[key] = value
     cfg = load_config(args.config, **override)
-    if args.resume and (Path(args.out) / "config.yaml").exists():
-        cfg = load_config(Path(args.out) / "config.yaml")
+    if args.resume and (Path(args.out) / "config.yaml").exists():  # the run's own config, with any --set on top
+        cfg = load_config(Path(args.out) / "config.yaml", **override)
     train(cfg, args.out, resume=args.resume, quiet=args.quiet, export=not args.no_export)
     return 0
 
