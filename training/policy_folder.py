@@ -8,7 +8,7 @@
 `policy.json`:
 
     {"format": "firefight-policy/1",
-     "obs_spec_hash": "2d8e4fd4ad66f42b",          # hierarchy/obs_spec.py, of the build that exported it
+     "obs_spec_hash": "3aa4878841745c0f",          # hierarchy/obs_spec.py, of the build that exported it
      "suite": "static",                            # whose capacities
      "capacities": {...}, "obs_spec": {...},
      "levels": {"ua": {"actors": "shared", "file": "ua.pt",          # or "per_agent", "files": [...]
