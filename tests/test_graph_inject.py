@@ -159,10 +159,13 @@ def test_services_inject_during_the_run_and_the_replay_is_the_same_episode(tmp_p
 
 
 def test_reset_service_restarts_the_graph_on_another_seed(tmp_path, domain_id):
-    """A reset to seed 3 while the graph runs seed 0: the graph's episode is then seed 3's, as the
+    """A reset to seed 3 while the graph runs seed 35: the graph's episode is then seed 3's, as the
     in-process runner plays it (every agent resets on the new layout)."""
     import time
-    user_scenario(tmp_path, time={"step_limit_min": 6})
+    # seed 35 runs to the step limit (720 steps): time for the test's client, whose discovery can lag
+    # the graph's by seconds on a loaded machine, to find the service while the episode runs (a
+    # 6-minute limit on seed 0 was over before it did in a CI run)
+    user_scenario(tmp_path, time={"step_limit_min": 120})
     scenario_file = tmp_path / "scenario.yaml"
     client = Client(domain_id)
     replies = []
@@ -176,7 +179,7 @@ def test_reset_service_restarts_the_graph_on_another_seed(tmp_path, domain_id):
             time.sleep(0.05)  # refused before the start: try again
 
     worker = threading.Thread(target=requests)
-    cfg = GraphConfig(scenario_file=str(scenario_file), seed=0, composed=True, domain_id=domain_id,
+    cfg = GraphConfig(scenario_file=str(scenario_file), seed=35, composed=True, domain_id=domain_id,
                       lockstep_timeout_s=EQUIVALENCE_TIMEOUT_S, run_dir=str(tmp_path / "run"))
     try:
         worker.start()

@@ -177,10 +177,11 @@ def test_bad_messages_never_crash_a_running_node_nor_change_its_state(tmp_path, 
     from evaluation.methods import make_method
     from firefight_ros.qos import profile
     from firefight_msgs_json.topics import TASK_QOS
-    # a whole static episode (seed 5: 252 steps): time for the test's own participant to match and
-    # inject (seed 2, used before, ends after 122 steps under the separation rules: too soon for it)
-    expected = make_method("scripted", load_scenario("static")).run(5).metrics
-    graph = Graph(GraphConfig(suite="static", seed=5, composed=True, domain_id=domain_id,
+    # a whole static episode that runs to the step limit (seed 35: 1200 steps), so the test's own
+    # participants, whose discovery can lag the graph by ~200 steps on a loaded machine, match and
+    # inject while it runs (seed 5, 252 steps, was over before they matched in a CI run)
+    expected = make_method("scripted", load_scenario("static")).run(35).metrics
+    graph = Graph(GraphConfig(suite="static", seed=35, composed=True, domain_id=domain_id,
                               lockstep_timeout_s=EQUIVALENCE_TIMEOUT_S, run_dir=str(tmp_path / "run")))
     watch = Watcher(domain_id)
     ctx = rclpy.Context()
@@ -193,17 +194,17 @@ def test_bad_messages_never_crash_a_running_node_nor_change_its_state(tmp_path, 
     env = {"schema": "firefight/ba_task", "version": VERSION, "sender": "ba_0", "boot_id": 1, "seq": 1, "step": 3}
     bad = {
         "/firefight/uav_3/task": ['{"schema": "firefight/ba_task", "version"',
-                                  json.dumps({**env, "episode_id": "static/5", "base": 0, "uav": 3, "hotspot": 99,
+                                  json.dumps({**env, "episode_id": "static/35", "base": 0, "uav": 3, "hotspot": 99,
                                               "drops_at_tasking": 0, "sender": "ba_9", "boot_id": 10**18})],
         "/firefight/ba_1/summary": [json.dumps({**env, "schema": "firefight/ba_summary"})],
         "/firefight/cca/assignment": [json.dumps({**env, "schema": "firefight/cca_assignment", "sender": "cca",
-                                                  "episode_id": "static/5", "hotspot_id": [0, 1], "base": [0, 0]}),
+                                                  "episode_id": "static/35", "hotspot_id": [0, 1], "base": [0, 0]}),
                                       json.dumps({**env, "schema": "firefight/cca_assignment", "sender": "cca",
-                                                  "boot_id": 10**18, "episode_id": "static/5", "hotspot_id": [0, 1],
+                                                  "boot_id": 10**18, "episode_id": "static/35", "hotspot_id": [0, 1],
                                                   "base": [7, 0]})],
         "/firefight/uav_5/command": ["not json", json.dumps({**env, "schema": "firefight/uav_command"})],
         "/firefight/uav_4/status": [json.dumps({**env, "schema": "firefight/uav_status", "version": 1, "sender": "uav_4",
-                                                "episode_id": "static/5", "uav": 4, "base": 1, "status": 0,
+                                                "episode_id": "static/35", "uav": 4, "base": 1, "status": 0,
                                                 "fuel_kg": 1.0, "water_kg": 0.0, "hotspot": -1,
                                                 "drops_at_tasking": 0})],
         "/firefight/world_state": ['{"schema": "firefight/world_state", "uav_x": [NaN]}'],
@@ -211,7 +212,7 @@ def test_bad_messages_never_crash_a_running_node_nor_change_its_state(tmp_path, 
     graph.start()
     try:
         wait_for(lambda: watch.step >= 5, 120, "the episode under way")
-        assert watch.step < 150
+        assert watch.step < 600
         wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs.values()), 30, "the intruder matched")
         # a topic keeps one message (depth 1): two written back to back can reach the reader as
         # the second alone, so each topic's second payload goes out a moment after its first
