@@ -4,6 +4,7 @@ traces, with zero lockstep timeouts; for the scripted hierarchy and for exported
 policies. Short static episodes (6 min of sim time: 36 steps, 6 CCA and 18 BA decision steps)."""
 
 import json
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -97,7 +98,11 @@ def test_watching_a_running_graph(tmp_path, domain_id, capsys):
                                           lockstep_timeout_s=EQUIVALENCE_TIMEOUT_S), during=watch)
     finally:
         stock.terminate()
-        stock.wait(10)
+        try:  # the stand-in for `ros2 topic echo` is not under test: its DDS teardown once outran 10 s in CI
+            stock.wait(10)
+        except subprocess.TimeoutExpired:
+            stock.kill()
+            stock.wait(10)
     rows = [line.split("\t", 1) for line in heard.read_text().splitlines()]
     assignments = [json.loads(d) for t, d in rows if t == "/firefight/cca/assignment"]
     tasks = [json.loads(d) for t, d in rows if t == "/firefight/uav_3/task"]
