@@ -33,7 +33,6 @@ import yaml
 from numba import njit, uint64
 
 from baselines import plan_cost as PC
-from baselines.greedy import GreedyPolicy
 from sim_node import core as C
 
 CONFIG_PATH = Path(__file__).with_name("planners.yaml")
@@ -222,38 +221,18 @@ def genes_of(tasks: list[list[int]], hot_ids: np.ndarray, L: int) -> np.ndarray:
     return genes
 
 
-class GAPolicy:
+class GAPolicy(PC.ReplanningPolicy):
     """The GA as a sim-level policy: `policy(sim) -> commands (B, N, 2)`, state per environment."""
 
     flight_mode = "direct"  # the paper's GA has no path planner
 
     def __init__(self, config: GAConfig | None = None):
         self.cfg = config or load_ga_config("ga")
-        self.name = self.cfg.name
-        self.decision_steps = self.cfg.decision_steps
-        self.executor = PC.PlanExecutor()
+        super().__init__(self.cfg.name, self.cfg.decision_steps)
         self.last_run: dict[int, GARun] = {}
-        self.decision_times: list[float] = []   # seconds per decision (model set-up + GA + decoding)
-        self.replan_times: list[float] = []     # decisions right after a new-hotspot arrival
 
-    def __call__(self, sim: C.FireFightSim) -> np.ndarray:
-        cmd = sim.idle_commands()
-        for b in range(sim.batch_size):
-            if sim.ei[b, C.ENV_DONE]:
-                continue
-            t = int(sim.ei[b, C.T])
-            if t == 0:  # a new episode in this environment
-                self.executor.set_plan(b, [[] for _ in range(sim.n_uav)])
-                self.last_run.pop(b, None)
-            if t % self.decision_steps == 0:
-                t0 = time.perf_counter()
-                self.decide(sim, b)
-                dt = time.perf_counter() - t0
-                self.decision_times.append(dt)
-                if sim.ei[b, C.EV_STEP + C.EV_NEW] or GreedyPolicy._arrived(sim, b, t):
-                    self.replan_times.append(dt)
-            cmd[b] = self.executor.commands(sim, b)
-        return cmd
+    def new_episode(self, b: int) -> None:
+        self.last_run.pop(b, None)
 
     def decide(self, sim: C.FireFightSim, b: int) -> None:
         inst = PC.plan_instance(sim, b, self.cfg.plan_horizon_min)

@@ -33,7 +33,6 @@ round, rounds until every UAV has a hotspot or no drop is left. Which of the two
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
@@ -41,7 +40,6 @@ import numpy as np
 import yaml
 
 from baselines import plan_cost as PC
-from baselines.greedy import GreedyPolicy
 from sim_node import core as C
 
 CONFIG_PATH = Path(__file__).with_name("planners.yaml")
@@ -116,40 +114,21 @@ def leg(inst: PC.PlanInstance, a: int, k: int, loaded: bool) -> tuple[float, int
     return inst.dist[a, s] + ring + inst.dist[s, h], int(inst.steps[a, s]) + scoop + int(inst.steps[s, h]) + 1
 
 
-class _RollingPolicy:
+class _RollingPolicy(PC.ReplanningPolicy):
     """Shared frame: plan every `decision_steps`, fly the plan with PlanExecutor in between."""
 
     flight_mode = "planned"
 
     def __init__(self, cfg: OptimizerConfig):
         self.cfg = cfg
-        self.name = cfg.name
-        self.decision_steps = cfg.decision_steps
-        self.executor = PC.PlanExecutor()
+        super().__init__(cfg.name, cfg.decision_steps)
         self.last_plan: dict[int, list[list[int]]] = {}
-        self.decision_times: list[float] = []
-        self.replan_times: list[float] = []
 
-    def __call__(self, sim: C.FireFightSim) -> np.ndarray:
-        cmd = sim.idle_commands()
-        for b in range(sim.batch_size):
-            if sim.ei[b, C.ENV_DONE]:
-                continue
-            t = int(sim.ei[b, C.T])
-            if t == 0:
-                self.executor.set_plan(b, [[] for _ in range(sim.n_uav)])
-            if t % self.decision_steps == 0:
-                t0 = time.perf_counter()
-                inst = PC.plan_instance(sim, b, self.cfg.plan_horizon_min)
-                tasks = self.plan(inst) if len(inst.hot_ids) else [[] for _ in range(sim.n_uav)]
-                self.executor.set_plan(b, tasks)
-                self.last_plan[b] = tasks
-                dt = time.perf_counter() - t0
-                self.decision_times.append(dt)
-                if sim.ei[b, C.EV_STEP + C.EV_NEW] or GreedyPolicy._arrived(sim, b, t):
-                    self.replan_times.append(dt)
-            cmd[b] = self.executor.commands(sim, b)
-        return cmd
+    def decide(self, sim: C.FireFightSim, b: int) -> None:
+        inst = PC.plan_instance(sim, b, self.cfg.plan_horizon_min)
+        tasks = self.plan(inst) if len(inst.hot_ids) else [[] for _ in range(sim.n_uav)]
+        self.executor.set_plan(b, tasks)
+        self.last_plan[b] = tasks
 
     def plan(self, inst: PC.PlanInstance) -> list[list[int]]:
         raise NotImplementedError

@@ -41,11 +41,13 @@ three J components of paper §2.3 as the episode would accrue them from now: tim
 from __future__ import annotations
 
 import math
+import time
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+from baselines.greedy import GreedyPolicy
 from sim_node import core as C
 from sim_node import geometry
 
@@ -806,6 +808,46 @@ class PlanExecutor:
         if sim.ei[b, C.PLANNED]:
             return sim.site_dist[b, a, c]
         return km(sim.sites[b, a, 0], sim.sites[b, a, 1], sim.sites[b, c, 0], sim.sites[b, c, 1])
+
+
+class ReplanningPolicy:
+    """The frame the GA and the optimiser share: a sim-level policy, `policy(sim) -> commands
+    (B, N, 2)`, that replans every `decision_steps` steps (`decide(sim, b)`, which sets the
+    executor's plan) and flies the plan with `PlanExecutor` in between. Each decision is timed
+    (`decision_times`; those right after a new-hotspot arrival also in `replan_times`, for the
+    latency bench). `new_episode(b)` is where a subclass clears its per-environment state."""
+
+    def __init__(self, name: str, decision_steps: int):
+        self.name = name
+        self.decision_steps = decision_steps
+        self.executor = PlanExecutor()
+        self.decision_times: list[float] = []   # seconds per decision (model set-up + planning + decoding)
+        self.replan_times: list[float] = []     # decisions right after a new-hotspot arrival
+
+    def __call__(self, sim: C.FireFightSim) -> np.ndarray:
+        cmd = sim.idle_commands()
+        for b in range(sim.batch_size):
+            if sim.ei[b, C.ENV_DONE]:
+                continue
+            t = int(sim.ei[b, C.T])
+            if t == 0:  # a new episode in this environment
+                self.executor.set_plan(b, [[] for _ in range(sim.n_uav)])
+                self.new_episode(b)
+            if t % self.decision_steps == 0:
+                t0 = time.perf_counter()
+                self.decide(sim, b)
+                dt = time.perf_counter() - t0
+                self.decision_times.append(dt)
+                if sim.ei[b, C.EV_STEP + C.EV_NEW] or GreedyPolicy._arrived(sim, b, t):
+                    self.replan_times.append(dt)
+            cmd[b] = self.executor.commands(sim, b)
+        return cmd
+
+    def new_episode(self, b: int) -> None:
+        pass
+
+    def decide(self, sim: C.FireFightSim, b: int) -> None:
+        raise NotImplementedError
 
 
 def fly_plan(sim: C.FireFightSim, b: int, tasks: list[list[int]], horizon_min: float) -> np.ndarray:
