@@ -93,7 +93,9 @@ class Client:
 
 
 def test_services_inject_during_the_run_and_the_replay_is_the_same_episode(tmp_path, domain_id, capsys):
-    """Requests while the graph runs (static seed 0, the whole episode): a fire and a failure for
+    """Requests while the graph runs (static seed 35, which runs to the step limit, so the test's
+    client, whose discovery can lag the graph on a loaded machine, finds the services while it
+    runs; seed 0 was once over before it did): a fire and a failure for
     the next step are accepted, bad ones refused with the reason (state unchanged); the sim's result
     lists the injections as applied, and `firefight sim --inject` of that list is the graph's episode."""
     from rcl_interfaces.msg import Parameter, ParameterValue
@@ -120,7 +122,7 @@ def test_services_inject_during_the_run_and_the_replay_is_the_same_episode(tmp_p
         replies["reset_trace"] = client.call("reset", {"seed": 3})
 
     worker = threading.Thread(target=requests)
-    cfg = GraphConfig(suite="static", seed=0, composed=True, domain_id=domain_id,
+    cfg = GraphConfig(suite="static", seed=35, composed=True, domain_id=domain_id,
                       lockstep_timeout_s=EQUIVALENCE_TIMEOUT_S, trace_file=str(tmp_path / "graph.jsonl"),
                       run_dir=str(tmp_path / "run"))
     try:
@@ -149,7 +151,7 @@ def test_services_inject_during_the_run_and_the_replay_is_the_same_episode(tmp_p
     replay = tmp_path / "replay.yaml"
     replay.write_text(yaml.safe_dump(applied))
     sc = load_scenario("static")
-    expected = make_method("scripted", sc).run(0, trace=tmp_path / "in_process.jsonl",
+    expected = make_method("scripted", sc).run(35, trace=tmp_path / "in_process.jsonl",
                                                 injections=load_injections(replay, sc)).metrics
     assert result["metrics"] == expected and expected["arrivals"] == 1 and expected["failures"] == 1
     assert first_divergence(tmp_path / "in_process.jsonl", tmp_path / "graph.jsonl") is None
