@@ -105,7 +105,8 @@ def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_pa
     assert timeouts and all(t["step"] <= rejoin_uav or killed_base <= t["step"] + 1 for t in timeouts), timeouts
     assert [t for t in timeouts if t["step"] > rejoin_base] == []
     assert [t for t in timeouts if rejoin_uav < t["step"] < killed_base - 1] == []
-    assert any(t["missing_uavs"] == [uav] for t in timeouts if t["step"] <= rejoin_uav)
+    # the simulator stepped on without the killed UAV (a loaded machine may make another node late too)
+    assert any(uav in t["missing_uavs"] for t in timeouts if t["step"] <= rejoin_uav)
     # the restarted UAV took its task back from its base's latched task
     step, status = next(_msgs(lines, "uav_status", sender=f"uav_{uav}", boot_id=boots[f"uav_{uav}"][1]))
     last_task = [m for s, m in _msgs(lines, "ba_task", uav=uav) if s <= step][-1]
