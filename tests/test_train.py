@@ -182,6 +182,8 @@ def test_a_rollout_is_cut_into_sequences_aligned_with_episode_resets(tmp_path):
         assert opens.sum() > 0 and (seq["actor_h"][torch.from_numpy(opens)] == 0).all()
         # valid entries are a prefix of each sequence
         assert (np.diff(valid.astype(int), axis=1) <= 0).all()
+        # each entry's advantage and return are its own: return - advantage = the value it stored
+        assert np.allclose((seq["returns"] - seq["adv_raw"])[valid], seq["value_old"][valid])
         # replaying each sequence from its stored state reproduces the collected log-probabilities
         obs, mask = torch.from_numpy(seq["obs"]), torch.from_numpy(seq["mask"])
         with torch.no_grad():

@@ -4,8 +4,8 @@ with a fixed seed, as `hmappo_sample=DIR` plays) on validation seeds 10000-10007
 random masked policy on the same seeds (every level uniform over its masks), and replacing the
 trained UAs by random masked play must make it worse.
 
-The whole run reproduces the same numbers for the same seed (docs/training.md: 112.0 at update 10,
-55.7 at 20, against 97.2 for random masked). It is the one slow test of the trainer (~1.5 min on
+The whole run reproduces the same numbers for the same seed (docs/training.md: 13.9 at update 10,
+12.6 at 20, against 118.1 for random masked). It is the one slow test of the trainer (~1.5 min on
 an idle machine, up to ~3 under load): learning cannot be shown in less here."""
 
 import time
@@ -18,11 +18,6 @@ from training.config import load_config  # noqa: E402
 from training.train import build_models, levels_for, scenario_for, train, validate  # noqa: E402
 
 
-# Measured on the simulator before the separation rules (staggered take-offs, holding slots); on
-# today's, the same run does not beat random masked (docs/training.md, 'Does it learn'): strict, so
-# the day it passes again CI says so.
-@pytest.mark.xfail(strict=True, reason="smoke does not beat random masked on the separation rules' simulator yet "
-                                       "(validation J 115.3 at update 20 against 99.45; docs/training.md)")
 def test_smoke_trains_and_the_sampled_hierarchy_beats_its_random_masked_policy(tmp_path):
     torch.set_num_threads(1)
     cfg = load_config("training/configs/smoke.yaml", torch_threads=1)
@@ -36,7 +31,7 @@ def test_smoke_trains_and_the_sampled_hierarchy_beats_its_random_masked_policy(t
     levels, sc = levels_for(cfg), scenario_for(cfg)
     untrained = build_models(cfg, levels, sc)
     random_all = validate(untrained, cfg, levels, sc, replace_random=("cca", "ba", "ua"))["val_J_median"]
-    assert trained < 0.8 * random_all, (trained, random_all)
+    assert trained < 0.5 * random_all, (trained, random_all)
     # the learnt level: the trained hierarchy with its UAs replaced by random masked play is worse
     models = build_models(cfg, levels, sc)
     ck = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)

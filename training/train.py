@@ -351,9 +351,10 @@ def make_sequences(tr: dict, cfg: TrainConfig, m: LevelModels, reward_clip: floa
     if pos.max() >= L:
         raise AssertionError("a sequence longer than seq_len: sequence starts were not stored every seq_len")
 
-    def padded(x, fill=0):
+    def padded(x, fill=0, sorted_already=False):
+        """(n, ...) in buffer order (or already in track order) -> (n_seq, L, ...)."""
         out = np.full((n_seq, L, *x.shape[1:]), fill, x.dtype)
-        out[chunk, pos] = x[order]
+        out[chunk, pos] = x if sorted_already else x[order]
         return out
 
     valid = padded(np.ones(n, bool), False)
@@ -362,7 +363,8 @@ def make_sequences(tr: dict, cfg: TrainConfig, m: LevelModels, reward_clip: floa
     seq = {"obs": padded(tr["obs"]), "mask": padded(tr["mask"], False), "action": padded(tr["action"], -1),
            "logp_old": padded(tr["logp"]), "valid": valid, "choice": choice,
            "table_index": padded(tr["step"] * cfg.num_envs + tr["env"]),
-           "value_old": padded(tr["value"]), "returns": padded(ret), "adv_raw": padded(adv)}
+           "value_old": padded(tr["value"]), "returns": padded(ret, sorted_already=True),
+           "adv_raw": padded(adv, sorted_already=True)}  # GAE ran on the track-ordered entries
     seq["adv"] = normalise_advantages(seq["adv_raw"], choice)
     seq["target"] = m.value_norm.normalise(seq["returns"]) if m.value_norm else seq["returns"]
     first = np.flatnonzero(pos == 0)  # the sorted position of each sequence's first decision
