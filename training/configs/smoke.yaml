@@ -1,18 +1,18 @@
 # The short end-to-end run on this 2-core machine: scale-small, small networks, 40 updates
-# (~1.5 min on an idle machine, ~4 under the load of other jobs; docs/training.md).
+# (~1 min of training on an idle machine, a few under the load of other jobs; docs/training.md).
 extends: hmappo.yaml
 name: smoke
 suite: scale-small         # 2 bases, 6 UAVs, 5 hotspots, spread off (SPEC §1)
 num_envs: 16
 rollout_steps: 100         # shorter than the paper's 200 to fit the budget
-total_updates: 40          # 64,000 env steps: the sampled policy passes random masked by ~20 (docs/training.md)
+total_updates: 40          # 64,000 env steps: validation J ~10 against ~100 for random masked (docs/training.md)
 actors: shared_id          # one actor per level with agent ids: fewer calls per step
 actor: {hidden: 64, layers: 1, fc: [64, 32], channels: 8, vector_hidden: 32}
 critic: {hidden: 64, layers: 1, fc: [64, 32, 16]}
 lr_actor: 3.0e-3           # assumption: larger steps for a short run, chosen on validation seeds 10000+ only
-lr_critic: 3.0e-3          # (1e-3 for both did not improve on random masked in 30 updates; docs/training.md)
+lr_critic: 3.0e-3
 lr_final: 1.0e-3
 torch_threads: 1
-# sampled play (hmappo_sample): argmax still stands by at base after this budget (docs/training.md)
+# validation by sampled play (hmappo_sample), seeded; `firefight eval --methods hmappo=DIR` plays argmax
 validation: {seeds: [10000, 10007], every_updates: 10, max_steps: 0, greedy: false}
 checkpoint_every: 10
