@@ -5,7 +5,7 @@ random masked policy on the same seeds (every level uniform over its masks), and
 trained UAs by random masked play must make it worse.
 
 The whole run reproduces the same numbers for the same seed (docs/training.md: 13.9 at update 10,
-12.6 at 20, against 118.1 for random masked). It is the one slow test of the trainer (~1.5 min on
+12.6 at 20, against ~100 for random masked). It is the one slow test of the trainer (~1.5 min on
 an idle machine, up to ~3 under load): learning cannot be shown in less here."""
 
 import time
