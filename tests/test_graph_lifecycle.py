@@ -74,19 +74,28 @@ def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_pa
     try:
         def tasked(*uavs):
             return any(watch.latest.get(f"/firefight/uav_{i}/status", {}).get("hotspot", -1) >= 0 for i in uavs)
-        def down_for_a_timeout(name):  # kill; start again once the simulator has stepped on without it
+        sim_log = graph.run_dir / "logs" / "sim.log"
+
+        def timeouts_on(uavs):  # the simulator's own account: "lockstep timeout at step t: no command from uav_i, ..."
+            lines = sim_log.read_text(errors="replace").splitlines() if sim_log.exists() else []
+            return sum(1 for line in lines if "lockstep timeout at step" in line
+                       and any(re.search(rf"\buav_{i}\b", line.split("no command from", 1)[-1]) for i in uavs))
+
+        def down_for_a_timeout(name, uavs):  # kill; start again once the simulator has timed out on it
+            before = timeouts_on(uavs)
             graph.kill(name)
             killed = watch.step
-            wait_for(lambda: watch.step > killed, 60, f"a lockstep timeout while {name} is down")
+            # watch.step > killed is not enough: the node's command for the current step may be in already
+            wait_for(lambda: timeouts_on(uavs) > before, 60, f"a lockstep timeout while {name} is down")
             graph.spawn(name)
             return killed
 
         # which UAVs hold tasks when depends on the episode; take the first one tasked from step 15
         uav, = wait_for(lambda: watch.step >= 15 and [i for i in others if tasked(i)][:1], 120,
                         "a UAV not of base 1 holding a task")
-        killed_uav = down_for_a_timeout(f"uav_{uav}")
+        killed_uav = down_for_a_timeout(f"uav_{uav}", [uav])
         wait_for(lambda: watch.step >= killed_uav + 25 and tasked(*base_uavs), 120, "a task at base 1")
-        killed_base = down_for_a_timeout(f"ba_{base}")
+        killed_base = down_for_a_timeout(f"ba_{base}", base_uavs)  # its UAVs wait for its tasks
         result = graph.wait(300)
     finally:
         watch.close()
@@ -106,7 +115,7 @@ def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_pa
     assert [t for t in timeouts if t["step"] > rejoin_base] == []
     assert [t for t in timeouts if rejoin_uav < t["step"] < killed_base - 1] == []
     # the simulator stepped on without the killed UAV (a loaded machine may make another node late too)
-    assert any(uav in t["missing_uavs"] for t in timeouts if t["step"] <= rejoin_uav)
+    assert any(uav in t["missing_uavs"] for t in timeouts if t["step"] <= rejoin_uav), timeouts
     # the restarted UAV took its task back from its base's latched task
     step, status = next(_msgs(lines, "uav_status", sender=f"uav_{uav}", boot_id=boots[f"uav_{uav}"][1]))
     last_task = [m for s, m in _msgs(lines, "ba_task", uav=uav) if s <= step][-1]
