@@ -4,8 +4,8 @@ with a fixed seed, as `hmappo_sample=DIR` plays) on validation seeds 10000-10007
 random masked policy on the same seeds (every level uniform over its masks), and replacing the
 trained UAs by random masked play must make it worse.
 
-The whole run reproduces the same numbers for the same seed (docs/training.md: 13.9 at update 10,
-12.6 at 20, against ~100 for random masked). It is the one slow test of the trainer (~1.5 min on
+The run is seeded (docs/training.md gives its curve: 13.9 at update 10, 12.6 at 20, against
+~100 for random masked). It is the one slow test of the trainer (~1.5 min on
 an idle machine, up to ~3 under load): learning cannot be shown in less here."""
 
 import time
