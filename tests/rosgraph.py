@@ -94,29 +94,22 @@ def wait_for(predicate, timeout_s: float, what: str):
     raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
 
 
-class Watcher:
-    """The test's own view of a running graph, from a separate participant: the current step (from
-    /clock) and the latest message of some topics (std_msgs/String JSON), spun on a thread."""
+class SpunNode:
+    """A test's own rclpy participant on the graph's domain, spun on a thread of its own.
+    Subclasses create their subscriptions or clients on `self.node`, then call `_spin_start`."""
 
-    def __init__(self, domain_id: int, topics: list[str] = ()):
-        import json
-        import threading
-
+    def __init__(self, domain_id: int, name: str, **node_options):
         import rclpy
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
-        from std_msgs.msg import String
         self.rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(args=[], context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("test_watcher", context=self.context)
-        self.step = -1
-        self.latest: dict[str, dict] = {}
-        self.node.create_subscription(Clock, "/clock", lambda m: setattr(self, "step", m.clock.sec // 10),
-                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-        for t in topics:
-            self.node.create_subscription(String, t, lambda m, t=t: self.latest.__setitem__(t, json.loads(m.data)), 10)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context, **node_options)
+
+    def _spin_start(self):
+        import threading
+
+        from rclpy.executors import SingleThreadedExecutor
+        self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
@@ -131,3 +124,23 @@ class Watcher:
     def close(self):
         self.rclpy.shutdown(context=self.context)
         self.thread.join(5)
+
+
+class Watcher(SpunNode):
+    """The test's own view of a running graph, from a separate participant: the current step (from
+    /clock) and the latest message of some topics (std_msgs/String JSON)."""
+
+    def __init__(self, domain_id: int, topics: list[str] = ()):
+        import json
+
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import String
+        super().__init__(domain_id, "test_watcher")
+        self.step = -1
+        self.latest: dict[str, dict] = {}
+        self.node.create_subscription(Clock, "/clock", lambda m: setattr(self, "step", m.clock.sec // 10),
+                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        for t in topics:
+            self.node.create_subscription(String, t, lambda m, t=t: self.latest.__setitem__(t, json.loads(m.data)), 10)
+        self._spin_start()

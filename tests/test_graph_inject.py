@@ -14,7 +14,7 @@ pytest.importorskip("rclpy")
 from evaluation.methods import make_method  # noqa: E402
 from firefight.cli import main as firefight  # noqa: E402
 from firefight_ros.graph import GraphConfig  # noqa: E402
-from rosgraph import EQUIVALENCE_TIMEOUT_S, domain_for, run_graph  # noqa: E402
+from rosgraph import EQUIVALENCE_TIMEOUT_S, SpunNode, domain_for, run_graph  # noqa: E402
 from sim_node.injections import load_injections  # noqa: E402
 from sim_node.scenario import load_scenario  # noqa: E402
 from sim_node.tracediff import first_divergence  # noqa: E402
@@ -51,31 +51,15 @@ def test_the_graph_applies_an_injections_file_as_firefight_sim_inject(tmp_path, 
     assert g["injections"] == [FIRE, FAILURE]
 
 
-class Client:
-    """The test's own rclpy client of the simulator node's services, on a thread of its own."""
+class Client(SpunNode):
+    """The test's own rclpy client of the simulator node's services."""
 
     def __init__(self, domain_id):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-
         from firefight_msgs_json.topics import SERVICES
         from firefight_ros.services import SetParameters
-        self.rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(args=[], context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("test_injector", context=self.context, start_parameter_services=False)
+        super().__init__(domain_id, "test_injector", start_parameter_services=False)
         self.clients = {k: self.node.create_client(SetParameters, name) for k, name in SERVICES.items()}
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        try:
-            while self.context.ok():
-                self.executor.spin_once(timeout_sec=0.05)
-        except Exception:
-            pass
+        self._spin_start()
 
     def call(self, kind, fields=None, request=None, timeout_s=60.0):
         from firefight_ros.services import answer, make_request
@@ -86,10 +70,6 @@ class Client:
         future.add_done_callback(lambda _: done.set())
         assert done.wait(timeout_s), f"{kind}: no reply"
         return answer(future.result())
-
-    def close(self):
-        self.rclpy.shutdown(context=self.context)
-        self.thread.join(5)
 
 
 def test_services_inject_during_the_run_and_the_replay_is_the_same_episode(tmp_path, domain_id, capsys):
