@@ -44,12 +44,7 @@ class GreedyPolicy:
             if t == 0:
                 self.assignment[b] = -1
             if t % self.decision_steps == 0:
-                t0 = time.perf_counter()
-                self.decide(sim, b)
-                dt = time.perf_counter() - t0
-                self.decision_times.append(dt)
-                if sim.ei[b, C.EV_STEP + C.EV_NEW] or self._arrived(sim, b, t):
-                    self.replan_times.append(dt)
+                timed_decision(self, sim, b, t)
             for i in range(sim.n_uav):
                 cmd[b, i] = self.execute(sim, b, i, t, tmp)
         return cmd
@@ -131,3 +126,14 @@ class GreedyPolicy:
             self.assignment[b, i] = -1  # the hotspot goes back to the pool for the next minute
             return C.RETURN, 0  # the next leg would break the reserve: refuel first
         return C.CONTINUE, 0  # e.g. another UAV still holds the hotspot: wait
+
+
+def timed_decision(policy, sim: C.FireFightSim, b: int, t: int) -> None:
+    """policy.decide(sim, b), its wall time kept in policy.decision_times, and in
+    policy.replan_times too when it answers an event or a hotspot that arrived (the latency rows)."""
+    t0 = time.perf_counter()
+    policy.decide(sim, b)
+    dt = time.perf_counter() - t0
+    policy.decision_times.append(dt)
+    if sim.ei[b, C.EV_STEP + C.EV_NEW] or GreedyPolicy._arrived(sim, b, t):
+        policy.replan_times.append(dt)

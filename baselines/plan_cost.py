@@ -41,13 +41,12 @@ three J components of paper §2.3 as the episode would accrue them from now: tim
 from __future__ import annotations
 
 import math
-import time
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from baselines.greedy import GreedyPolicy
+from baselines.greedy import timed_decision
 from sim_node import core as C
 from sim_node import geometry
 
@@ -834,12 +833,7 @@ class ReplanningPolicy:
                 self.executor.set_plan(b, [[] for _ in range(sim.n_uav)])
                 self.new_episode(b)
             if t % self.decision_steps == 0:
-                t0 = time.perf_counter()
-                self.decide(sim, b)
-                dt = time.perf_counter() - t0
-                self.decision_times.append(dt)
-                if sim.ei[b, C.EV_STEP + C.EV_NEW] or GreedyPolicy._arrived(sim, b, t):
-                    self.replan_times.append(dt)
+                timed_decision(self, sim, b, t)
             cmd[b] = self.executor.commands(sim, b)
         return cmd
 
