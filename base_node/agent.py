@@ -9,7 +9,7 @@ import numpy as np
 
 from base_node import ba as BA
 from firefight_msgs_json import BaSummary, BaTask, CcaAssignment, EpisodeLayout, UavStatus, WorldState
-from hierarchy.agent import Agent, Turn, ba_decides
+from hierarchy.agent import Agent, Turn, ba_decides, cca_decides
 from sim_node import core as C
 
 
@@ -24,6 +24,7 @@ class BaseAgent(Agent):
         super().reset(layout)
         self.mine = np.flatnonzero(self.view.home == self.id)      # its UAVs, from the layout
         self.assigned = np.full(self.n_hot, -1, np.int64)         # the CCA's assignment as last heard
+        self.assignment_step = -1                                  # ... and the step it was made
         self.tasks = np.full(self.n_uav, -1, np.int64)            # its UAVs' tasks (by UAV id)
         self.task_drops = np.zeros(self.n_uav, np.int64)          # their drop counts when tasked
         self.status: dict[int, UavStatus] = {}                     # last status of each of its UAVs
@@ -38,6 +39,7 @@ class BaseAgent(Agent):
                 raise ValueError(f"{msg.SCHEMA}: hotspot id or base {bad[0]} out of range")
             self.assigned[:] = -1
             self.assigned[msg.hotspot_id] = msg.base
+            self.assignment_step = msg.step
         elif isinstance(msg, UavStatus):
             if msg.uav not in self.mine:
                 raise ValueError(f"{msg.SCHEMA}: field `$.uav` is {msg.uav}, not a UAV of base {self.id}")
@@ -59,6 +61,8 @@ class BaseAgent(Agent):
     def observe(self) -> Turn | None:
         if not self.deciding():
             return None
+        if cca_decides(self.levels.intervals, self.t, self.event) and self.assignment_step < self.t:
+            self.fallback(f"no assignment from the CCA; allocating within the last one (step {self.assignment_step})")
         view, caps, sc = self.view, self.caps, self.scenario
         BA.end_tasks(0, self.id, self.assigned, self.tasks, self.task_drops, view.params, view.ui, view.hf,
                      view.hi, self.n_uav)

@@ -8,7 +8,7 @@ import numpy as np
 
 from command_center_node import cca as CCA
 from firefight_msgs_json import BaSummary, CcaAssignment, EpisodeLayout, WorldState
-from hierarchy.agent import Agent, Turn, cca_decides
+from hierarchy.agent import Agent, Turn, ba_decides, cca_decides
 
 
 class CommandCentreAgent(Agent):
@@ -23,11 +23,14 @@ class CommandCentreAgent(Agent):
         self.assigned = np.full(self.n_hot, -1, np.int64)   # the assignment in force
         self.base_avail = np.ones(self.n_bases)              # from each base's latest summary
         self.summary_step = np.full(self.n_bases, -1, np.int64)
+        self.ba_last = -1                                    # the last BA decision step before this one
         self.last_action = np.full(self.caps.hotspots, -1, np.int64)
         self.slots: CCA.CcaObservation | None = None
 
     def receive(self, msg) -> None:
         if isinstance(msg, WorldState):
+            if self.t >= 0 and ba_decides(self.levels.intervals, self.t, self.event, self.event_before):
+                self.ba_last = self.t
             self.receive_world(msg)
         elif isinstance(msg, BaSummary):
             j = msg.base
@@ -42,6 +45,8 @@ class CommandCentreAgent(Agent):
     def observe(self) -> Turn | None:
         if not self.deciding():
             return None
+        for j in np.flatnonzero(self.summary_step < self.ba_last):
+            self.fallback(f"no summary from ba_{j} since step {self.summary_step[j]}; reading that one")
         t_frac = self.t / self.scenario.step_limit
         self.slots = CCA.observe(self.view, self.caps, self.levels.normalisation.intensity, self.base_avail,
                                  t_frac, cluster_seed=(self.seed, self.t))

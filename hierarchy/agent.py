@@ -122,6 +122,8 @@ class Agent:
         self.t = -1
         self.event = self.event_before = False
         self.turn: Turn | None = None
+        self.fallbacks = 0                 # decisions this episode without an input that did not come
+        self.fallback_notes: list[str] = []  # this step's, for the node's log
 
     def reset(self, layout: EpisodeLayout) -> None:
         """A new episode: the view from the layout; recurrent state and generator afresh."""
@@ -130,6 +132,8 @@ class Agent:
         self.t = -1
         self.event = self.event_before = False
         self.turn = None
+        self.fallbacks = 0
+        self.fallback_notes = []
         self.state = self.policy.initial_state(1) if self.policy is not None else None
         self.rng = None if self.greedy else agent_rng(layout.seed, self.level, self.id)
 
@@ -140,6 +144,13 @@ class Agent:
         self.event = bool(msg.events)
         self.t = msg.step
         self.turn = None
+        self.fallback_notes = []
+
+    def fallback(self, note: str) -> None:
+        """It decides without an input its schedule expects (a cut link, a dead peer): the last
+        valid command stays in force (paper §4.2, hierarchy/links.py)."""
+        self.fallbacks += 1
+        self.fallback_notes.append(f"{self.name}: fallback at step {self.t}: {note}")
 
     def choose(self, turn: Turn):
         """This agent's own policy on its turn: masked heads, sampled with its generator or

@@ -11,9 +11,10 @@
 Each agent (command_center_node/, base_node/, uav_node/) hears and speaks only messages; the
 simulator host (sim_node/host.py) publishes the layout, world states and events and steps from the
 UAVs' commands. This class routes every message to its subscribers in the order of
-docs/interfaces.md, the topic map the ROS graph carries unchanged, and may drop the messages of a
-cut link (`cut`). The rewards and the critic input are centralised (CTDE, paper §4.3): they read
-the true simulator and the agents' records; the agents never do.
+docs/interfaces.md, the topic map the ROS graph carries unchanged, and drops the messages of a
+link the host says is cut (an injected `link` item: hierarchy/links.py). The rewards and the
+critic input are centralised (CTDE, paper §4.3): they read the true simulator and the agents'
+records; the agents never do.
 
 An action is, per level: CCA an int array (K,) of base per hotspot slot (-1 for empty slots); BA a
 pair (uav slot, hotspot slot) or None for the null action; UA a pair (macro, source slot) or None.
@@ -28,13 +29,13 @@ import numpy as np
 
 from base_node.agent import BaseAgent
 from command_center_node.agent import CommandCentreAgent
-from firefight_msgs_json import (BaSummary, BaTask, CcaAssignment, EpisodeLayout, Event, UavCommand,
-                                 UavStatus, WorldState)
+from firefight_msgs_json import EpisodeLayout, Event, UavCommand, WorldState
 from hierarchy.agent import Turn
 from hierarchy.centralised import RewardModel, critic_input
 from hierarchy.config import Levels, check_fits, load_levels
+from hierarchy.links import FallbackCounter, receivers
 from sim_node.host import SimulatorHost
-from sim_node.injections import link_pairs
+from sim_node.injections import link_name
 from sim_node.scenario import Scenario
 from uav_node.agent import UavAgent
 
@@ -68,7 +69,8 @@ class HierarchicalEnv:
         self.agents = {"cca": [self.cca], "ba": self.bas, "ua": self.uas}
         self.home = self.sim.home
         self.reward_model = RewardModel(self.levels, scenario)
-        self.cuts: set[frozenset] = set()
+        self.by_name = {a.name: a for a in (self.cca, *self.bas, *self.uas)}
+        self.fallbacks = FallbackCounter(self.levels, scenario)
         self.done = True
 
     def use(self, policies: dict, greedy: bool) -> None:
@@ -80,51 +82,28 @@ class HierarchicalEnv:
                 p = policies[level]
                 a.policy, a.greedy = (p[a.id] if isinstance(p, (list, tuple)) else p), greedy
 
-    # ------------------------------------------------------------------ links
-    def cut(self, a: str, b: str) -> None:
-        """Drop every message between two agents (e.g. "cca" and "ba_1", "ba_0" and "uav_2")."""
-        self.cuts.add(frozenset((a, b)))
-
-    def restore(self, a: str, b: str) -> None:
-        self.cuts.discard(frozenset((a, b)))
-
     # ------------------------------------------------------------------ routing
-    def _receivers(self, msg) -> list:
-        """The topic map (docs/interfaces.md): who subscribes to what."""
-        if isinstance(msg, (EpisodeLayout, WorldState)):
-            return [self.cca, *self.bas, *self.uas]
-        if isinstance(msg, Event):
-            return [self.cca, *self.bas]
-        if isinstance(msg, CcaAssignment):
-            return list(self.bas)
-        if isinstance(msg, BaSummary):
-            return [self.cca]
-        if isinstance(msg, BaTask):
-            return [self.uas[msg.uav]]
-        if isinstance(msg, UavStatus):
-            return [self.bas[msg.base]]
-        if isinstance(msg, UavCommand):
-            return ["sim"]
-        raise TypeError(f"no route for {type(msg).__name__}")
-
     def _publish(self, msgs: list) -> None:
+        """Deliver in the order of docs/interfaces.md; a message over a link cut at this step is
+        dropped (hierarchy/links.py) and logged."""
         for msg in msgs:
             self.log.messages.append(msg)
-            for rx in self._receivers(msg):
-                name = rx if isinstance(rx, str) else rx.name
-                if frozenset((msg.sender, name)) in self.cuts:
+            if isinstance(msg, WorldState):
+                self.fallbacks.world(msg)
+            for name in receivers(msg, self.n_bases, self.n_uav):
+                if self.host.links_cut and link_name(msg.sender, name) in self.host.links_cut:
                     self.log.dropped.append((msg, name))
-                elif rx == "sim":
+                elif name == "sim":
                     self._commands.append(msg)
                 elif isinstance(msg, EpisodeLayout):
-                    rx.reset(msg)
+                    self.by_name[name].reset(msg)
                 elif not isinstance(msg, Event):  # agents read E_t from the world state itself
-                    rx.receive(msg)
+                    self.by_name[name].receive(msg)
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed: int) -> None:
         self.seed = seed
-        self.cuts.clear()
+        self.fallbacks.reset()
         self.rewards = {"cca": 0.0, "ba": np.zeros(self.n_bases), "ua": np.zeros(self.n_uav)}
         self.log = StepLog(0)
         self.done = False
@@ -133,9 +112,6 @@ class HierarchicalEnv:
     def _begin_step(self, published: list) -> None:
         self.log = StepLog(self.host.t)
         self._commands: list[UavCommand] = []
-        for link in self.host.schedule.links_at(self.host.t):  # injected cuts act from this step's messages
-            for a, b in link_pairs(self.scenario, link):
-                (self.cut if link.action == "cut" else self.restore)(a, b)
         self._publish(published)
         self.turns: dict = {}
         self._pre = self._snapshot()

@@ -7,6 +7,9 @@ an `AgentInbox`, which
 - decodes each message and refuses, with the reason, one that is malformed, a duplicate or stale
   (per stream, by (boot_id, seq): firefight_msgs_json/ordering.py), or that the agent refuses
   (another episode's, an index out of range); the agent's state is unchanged by a refused message;
+- runs the emulated network under the agent (`LinkFilter`, hierarchy/links.py): a message sent
+  over a link cut at its step is dropped before the agent sees it (one that comes before its step's
+  world state waits for it), and the waiting rule below does not wait for a peer whose link is cut;
 - holds the messages of an episode whose layout has not arrived yet, and starts the episode when
   it does;
 - lets the agent decide at its current step exactly when the set of inputs it waits for is complete
@@ -36,6 +39,7 @@ from firefight_msgs_json import (BaSummary, BaTask, CcaAssignment, EpisodeLayout
                                  WorldState, decode)
 from firefight_msgs_json.ordering import StreamOrder
 from hierarchy.agent import Agent, ba_decides, cca_decides
+from hierarchy.links import LinkFilter
 
 HELD_MAX = 256  # messages kept for an episode whose layout has not arrived (a late joiner's burst)
 # A joining agent waits for its peers' latched messages while this many newer world states arrive
@@ -56,11 +60,15 @@ class AgentInbox:
         self.order = StreamOrder()
         self.episode: str | None = None
         self.held: list = []
+        self.links = LinkFilter(agent.name)
         self.malformed = self.refused = 0  # messages dropped, with the reason logged
+        self.cut_dropped = 0               # messages a cut link dropped
         self.explain = True                # write Result.explanation (a node logging at debug level)
         self._new_episode()
 
     def _new_episode(self) -> None:
+        self.links.reset()
+        self.link_held: list = []  # messages whose step's world state (and cut set) has not arrived
         self.decided_step = -1
         self.done = False
         self.first_step: int | None = None   # the first world state's step this episode
@@ -147,6 +155,8 @@ class AgentInbox:
             self.order.take(msg)
             result.notes.append(("debug", f"{a.name}: event at step {msg.step}: {', '.join(msg.causes)}"))
             return
+        elif self._cut_off(msg, result):
+            return
         try:
             a.receive(msg)
             if isinstance(msg, UavStatus) and self.joining and hasattr(a, "restore"):
@@ -158,6 +168,10 @@ class AgentInbox:
         self.order.take(msg)
         if isinstance(msg, WorldState):
             self._world(msg)
+            self.links.world(msg)
+            held, self.link_held = self.link_held, []
+            for m in sorted(held, key=lambda m: m.step):  # judged now that their step's cuts are known
+                self._apply(m, result)
         elif isinstance(msg, CcaAssignment):
             self.assignment_step = max(self.assignment_step, msg.step)
         elif isinstance(msg, BaTask):
@@ -166,6 +180,18 @@ class AgentInbox:
             self.summary_step[msg.base] = max(self.summary_step.get(msg.base, -1), msg.step)
         elif isinstance(msg, UavStatus):
             self.statuses[msg.uav] = msg
+
+    def _cut_off(self, msg, result: Result) -> bool:
+        """The link filter: True when the message is held for its step's world state or dropped by
+        a cut link (the agent never sees it)."""
+        cut = self.links.cut(msg.sender, msg.step)
+        if cut is None:
+            self.link_held = (self.link_held + [msg])[-HELD_MAX:]
+        elif cut:
+            self.cut_dropped += 1
+            result.notes.append(("debug", f"{self.agent.name}: link to {msg.sender} cut: dropped {msg.SCHEMA} "
+                                          f"of step {msg.step}"))
+        return cut is not False
 
     def _world(self, msg: WorldState) -> None:
         a, iv = self.agent, self.agent.levels.intervals
@@ -192,21 +218,24 @@ class AgentInbox:
         iv = a.levels.intervals
         patient = self.joining and self.worlds_since_join < PATIENCE  # still waiting for latched inputs
         gave_up = self.joining and self.worlds_since_join >= PATIENCE
+        cut = self.links.cut
         if a.level == "ua":
-            if ba_decides(iv, a.t, a.event, a.event_before) and self.task_step < a.t:
+            if (ba_decides(iv, a.t, a.event, a.event_before) and self.task_step < a.t
+                    and not cut(f"ba_{a.home}", a.t)):
                 return False
             return not (patient and self.task_step < 0)
         if not a.deciding():
             return False
         if a.level == "ba":
-            if cca_decides(iv, a.t, a.event) and self.assignment_step < a.t:
+            if cca_decides(iv, a.t, a.event) and self.assignment_step < a.t and not cut("cca", a.t):
                 return False
             return not (patient and (self.assignment_step < 0 or not set(a.mine.tolist()) <= set(self.statuses)))
         # the CCA: every base's summary of the last BA decision before this step
         bases = range(a.n_bases)
         if gave_up:
             return True
-        if self.ba_last_before >= 0 and any(self.summary_step.get(j, -1) < self.ba_last_before for j in bases):
+        s = self.ba_last_before
+        if s >= 0 and any(self.summary_step.get(j, -1) < s and not cut(f"ba_{j}", s) for j in bases):
             return False
         return not (patient and any(j not in self.summary_step for j in bases))
 
@@ -217,6 +246,7 @@ class AgentInbox:
         turn = a.observe()
         if turn is None:
             return
+        result.notes += [("info", note) for note in a.fallback_notes]
         action = a.choose(turn)
         result.published = a.act(action)
         self.decided_step = a.t

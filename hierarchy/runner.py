@@ -146,5 +146,7 @@ def run_hierarchy(env: HierarchicalEnv, method: HierarchyMethod, seed: int, *,
     metrics["method"] = method.name
     if env.host.injections:
         metrics["injections"] = env.host.schedule.summary()
+    if env.host.schedule.links:
+        metrics["link_fallbacks"] = dict(env.fallbacks.counts)
     metrics["trajectory_sha256"] = digest.hexdigest()
     return EpisodeResult(metrics, history, env.sim)

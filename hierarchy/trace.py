@@ -7,8 +7,9 @@ step log. `GraphTrace` rebuilds the same lines from what a simulator hears in th
 messages arrive in any order: it puts each step's messages in bus order (simulator, CCA, bases,
 UAVs; each sender's in (boot_id, seq) order) and computes the rewards from snapshots of the true
 simulator taken as it steps, with each UAV's task read from its status (the task it holds) and the
-CCA's assignment from its messages. So a graph run and an in-process run of the same episode give
-identical traces but for the transport fields, which `firefight diff` ignores.
+CCA's assignment from its messages; the messages a cut link dropped from the world state's
+`links_cut` (the simulator hears every topic, cut or not). So a graph run and an in-process run of
+the same episode give identical traces but for the transport fields, which `firefight diff` ignores.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import numpy as np
 from firefight_msgs_json import BaSummary, CcaAssignment, EpisodeLayout, UavCommand, UavStatus, WorldState
 from hierarchy.agent import ba_decides, cca_decides
 from hierarchy.centralised import RewardModel
+from hierarchy.links import receivers
+from sim_node.injections import link_name
 
 
 def message_record(msg) -> dict:
@@ -135,10 +138,13 @@ class GraphTrace:
                 elif isinstance(m, CcaAssignment):
                     assigned[:] = -1
                     assigned[m.hotspot_id] = m.base
+            world = next(m for m in msgs if isinstance(m, WorldState))
+            dropped = [(m, rx) for m in msgs for rx in receivers(m, self.n_bases, self.n_uav)
+                       if world.links_cut and link_name(m.sender, rx) in world.links_cut]
             before, after = self.snapshots[t], self.snapshots[t + 1]
             start = self.rewards.start(before, 0, tasks_before)
             r_cca, r_ba, r_ua = self.rewards.step(after, 0, start, assigned, tasks)
-            out.append(step_line(t, decided, msgs, [], commands, after.so[0, :, 0],
+            out.append(step_line(t, decided, msgs, dropped, commands, after.so[0, :, 0],
                                  {"cca": r_cca, "ba": r_ba, "ua": r_ua}))
         return out
 

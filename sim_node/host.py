@@ -8,8 +8,9 @@ layout, the world state and events, and steps from the UavCommand messages it re
     ok, why = host.request("fire", {"x_km": 40, ...})   # a service request: checked, never raises
 
 Injections given at construction are applied in every episode: a fire appears and a failure
-strikes at its `at_step`, before that step's world state is published; link changes are the
-bus's to apply (`host.schedule.links_at(t)`, hierarchy/env.py).
+strikes at its `at_step`, before that step's world state is published; a link is cut or restored
+from that step's messages on: the world state names the links cut (`links_cut`), and the receivers'
+transport drops what they carry (the bus, hierarchy/env.py; the nodes, hierarchy/links.py).
 
 A UAV whose command did not arrive keeps its last command in force (the simulator continues its
 running macro-action), and the miss is counted; so is a command that does not belong to this step
@@ -21,12 +22,8 @@ from __future__ import annotations
 
 from firefight_msgs_json import Event, Outbox, UavCommand
 from sim_node import core as C
-from sim_node.injections import Failure, Fire, InjectionError, Link, Schedule, convert, repair_steps
+from sim_node.injections import Failure, Fire, InjectionError, Schedule, convert, repair_steps
 from sim_node.scenario import SUITES, ScenarioError, load_scenario
-
-# why the node graph refuses link injections for now (issue 13, item 3)
-LINKS_NOT_CARRIED = ("link cuts are not carried by the node graph's transport yet; run them in-process "
-                     "with `firefight sim --inject FILE`")
 from sim_node.scenario import Scenario
 from sim_node.view import layout_message, world_message
 
@@ -58,7 +55,8 @@ class SimulatorHost:
         return [self.layout] + self._publish()
 
     def _publish(self) -> list:
-        world = world_message(self.sim, 0, self.outbox)
+        self.links_cut = self.schedule.cut_links(self.t)
+        world = world_message(self.sim, 0, self.outbox, self.links_cut)
         self.world = world
         out = [world]
         if world.events:
@@ -94,15 +92,12 @@ class SimulatorHost:
         self.injections.append(item)
         return item
 
-    def request(self, kind: str, fields: dict, links: bool = True) -> tuple[bool, str]:
+    def request(self, kind: str, fields: dict) -> tuple[bool, str]:
         """A request to inject (`kind` fire, failure or link; `fields` as in an injections file,
         at_step optional): (accepted, message). Bad input is refused with the reason and changes
-        nothing; `links=False` refuses link injections (the graph's transport does not cut yet)."""
+        nothing."""
         try:
-            item = convert(kind, fields, self.scenario, "request")
-            if isinstance(item, Link) and not links:
-                return False, LINKS_NOT_CARRIED
-            item = self.inject(item)
+            item = self.inject(convert(kind, fields, self.scenario, "request"))
         except InjectionError as e:
             return False, str(e)
         if isinstance(item, Fire):

@@ -155,6 +155,11 @@ def as_item(item) -> dict:
     return {kind: {k: v for k, v in msgspec.structs.asdict(item).items() if v is not None}}
 
 
+def link_name(a: str, b: str) -> str:
+    """One link's name, the same from either end: its two agents sorted, "ba_1|cca"."""
+    return "|".join(sorted((a, b)))
+
+
 def link_pairs(scenario: Scenario, link: Link) -> list[tuple[str, str]]:
     """The agent pairs (bus names) a link injection cuts or restores."""
     ba = f"ba_{link.base}"
@@ -179,7 +184,8 @@ class Schedule:
     `begin(sim)` after reset schedules the fires (they appear through the kernel's arrivals);
     `add(item, sim)` takes one more during the episode (a service request; at_step None = the next
     step) and returns the item as scheduled; `after_step(sim)` strikes the failures due at the new
-    step; `links_at(t)` lists the link changes from step t on. `log` records what was applied."""
+    step; `cut_links(t)` applies the link changes of step t and names the links cut from then on.
+    `log` records what was applied."""
 
     def __init__(self, scenario: Scenario, items=()):
         self.scenario = scenario
@@ -188,6 +194,7 @@ class Schedule:
     def begin(self, sim: C.FireFightSim, b: int = 0) -> None:
         self.pending_failures: list[Failure] = []
         self.links: list[Link] = []
+        self.cut: set[str] = set()
         self.log: list[dict] = []
         for n, item in enumerate(self.items):
             self._take(item, sim, b, f"injections[{n}]")
@@ -226,8 +233,14 @@ class Schedule:
             sim.fail_now(b, f.uav, repair_steps(self.scenario, f))
             self.log.append({"step": t, "kind": "failure", "uav": f.uav})
 
-    def links_at(self, t: int) -> list[Link]:
-        return [link for link in self.links if link.at_step == t]
+    def cut_links(self, t: int) -> list[str]:
+        """The links cut at step t (link_name, sorted) once that step's cuts and restores are
+        applied; called once per step, in order, before the step's world state is published."""
+        for link in self.links:
+            if link.at_step == t:
+                for a, b in link_pairs(self.scenario, link):
+                    (self.cut.add if link.action == "cut" else self.cut.discard)(link_name(a, b))
+        return sorted(self.cut)
 
     def summary(self) -> dict:
         """For the metrics: how many injections of each kind the episode had."""

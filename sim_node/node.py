@@ -5,19 +5,22 @@ steps it by the rule of sim_node/lockstep.py.
     python -m sim_node.node --ros-args -r __node:=sim -r __ns:=/firefight --params-file ros2_ws/params.yaml
 
 Publishes /clock (sim time: 10 s per step), /firefight/layout, /firefight/world_state every step
-(and a last one with `done`) and /firefight/events; hears every /firefight/uav_<i>/command
-(docs/interfaces.md). It starts the episode once every node of the topic map has matched (or fails
+(and a last one with `done`) and /firefight/events; for people watching, /firefight/markers
+(visualization_msgs/MarkerArray for RViz, firefight_ros/markers.py; drawn only while someone
+subscribes) and its health on /diagnostics once a second (firefight_ros/diagnostics.py). Hears
+every /firefight/uav_<i>/command (docs/interfaces.md). It starts the episode once every node of the topic map has matched (or fails
 after `start_timeout_s`), so no command is lost to discovery. With `trace_file` it also hears every
 agent topic and writes the episode's trace in the in-process format (hierarchy/trace.py), so
 `firefight diff` compares a graph run with `firefight sim`. At the end it writes `result_file`
 (the metrics of `firefight sim` and the transport's figures) and logs the metrics.
 
 Services (issue 13; a stock type, firefight_ros/services.py): /firefight/sim/inject_fire,
-inject_failure, inject_link and reset. Each request is checked by the host (SimulatorHost.request)
-and answered accepted + message; one with `at_step` is applied at that step in lockstep, so an
-injected graph run is the in-process run with the same injections (`firefight sim --inject`).
-Requests may come before the episode starts: the host is reset at construction so they are judged
-on the episode's layout, and the start replays them.
+inject_failure, inject_link and reset. A link cut goes out in the world states (`links_cut`); the
+receivers' transport drops what the link carries (hierarchy/links.py). Each request is checked by
+the host (SimulatorHost.request) and answered accepted + message; one with `at_step` is applied
+at that step in lockstep, so an injected graph run is the in-process run with the same injections
+(`firefight sim --inject`). Requests may come before the episode starts: the host is reset at
+construction so they are judged on the episode's layout, and the start replays them.
 
 Parameters (read-only; ros2_ws/params.yaml): suite, scenario_file, levels_file, seed, flight_mode,
 mode (lockstep | realtime), lockstep_timeout_s, realtime_factor, start_timeout_s, trace_file,
@@ -31,24 +34,29 @@ import os
 import time
 
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import String
+from visualization_msgs.msg import MarkerArray
 
-from firefight_msgs_json import MessageError, UavCommand, decode, encode
+from firefight_msgs_json import EpisodeLayout, MessageError, UavCommand, WorldState, decode, encode
 from firefight_msgs_json.ordering import StreamOrder, new_boot_id
 from firefight_msgs_json.topics import (CLOCK, CLOCK_QOS, SERVICES, TopicMap, command_topic, layout_topic,
                                         world_topic)
+from firefight_ros.diagnostics import DIAGNOSTICS, DIAGNOSTICS_QOS, OK, PERIOD_S, WARN, status_array
+from firefight_ros.markers import MARKERS, MARKERS_QOS, MarkerScene
 from firefight_ros.params import ParameterError, declare, declare_path, declare_world
 from firefight_ros.qos import profile
 from firefight_ros.run import main_for
 from firefight_ros.services import RequestError, SetParameters, reply, request_fields
+from hierarchy.links import FallbackCounter
 from hierarchy.trace import GraphTrace
-from sim_node.host import LINKS_NOT_CARRIED, SimulatorHost
-from sim_node.injections import InjectionError, Link, as_item, load_injections
+from sim_node.host import SimulatorHost
+from sim_node.injections import InjectionError, as_item, load_injections
 from sim_node.lockstep import MODES, Lockstep
 
 
@@ -96,14 +104,13 @@ class SimNode(Node):
             self.file_injections = load_injections(inject_file, self.scenario) if inject_file else []
         except InjectionError as e:
             raise ParameterError(f"parameter inject_file: {e}") from None
-        if any(isinstance(i, Link) for i in self.file_injections):
-            raise ParameterError(f"parameter inject_file: {LINKS_NOT_CARRIED}")
         host = SimulatorHost(self.scenario, flight_mode, new_boot_id(), injections=self.file_injections)
         try:  # the episode's layout now, so requests before the start are judged on it
             host.reset(seed)
         except InjectionError as e:
             raise ParameterError(f"parameter inject_file: {e}") from None
         self.lock = Lockstep(host, mode, timeout, factor)
+        self.fallbacks = FallbackCounter(self.levels, self.scenario)  # the metrics' link_fallbacks
         self.seed = seed
         self.topics = TopicMap(self.scenario)
         self.order = StreamOrder()
@@ -111,6 +118,9 @@ class SimNode(Node):
         self.out = {t.name: self.create_publisher(String, t.name, profile(t.qos))
                     for t in self.topics.publications("sim") if t.message is not None}
         self.clock_pub = self.create_publisher(ClockMsg, CLOCK, profile(CLOCK_QOS))
+        self.scene = MarkerScene(self.scenario.events.new_hotspot_intensity, self.scenario.time.dt_s)
+        self.markers = self.create_publisher(MarkerArray, MARKERS, profile(MARKERS_QOS))
+        self.diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, profile(DIAGNOSTICS_QOS))
         self.command_subs = [self.create_subscription(String, command_topic(i), self.on_command,
                                                       profile(self.topics.by_name[command_topic(i)].qos, reader=True))
                              for i in range(self.scenario.n_uavs)]
@@ -129,6 +139,7 @@ class SimNode(Node):
         self.step_timer = None
         self.waited_log = 0.0
         self.start_timer = self.create_timer(0.1, self.wait_for_graph, clock=self.steady)
+        self.create_timer(PERIOD_S, self.report_health, clock=self.steady)
         self.get_logger().info(f"sim: suite {self.scenario.name}, seed {seed}, {mode}, waiting for "
                                f"{1 + self.scenario.n_bases + self.scenario.n_uavs} agent nodes")
 
@@ -183,6 +194,7 @@ class SimNode(Node):
         self.startup_s = waited
         self.started_unix = time.time()
         out = self.lock.start(self.seed, time.monotonic())
+        self.fallbacks.reset()
         if self.trace is not None:
             self.trace.start(out)
         self.publish(out)
@@ -194,6 +206,12 @@ class SimNode(Node):
     # ------------------------------------------------------------------ stepping
     def publish(self, msgs: list) -> None:
         for m in msgs:
+            if isinstance(m, EpisodeLayout):
+                self.scene.reset(m)
+            elif isinstance(m, WorldState):
+                self.fallbacks.world(m)
+                if self.scene.fresh or self.markers.get_subscription_count():  # drawn for viewers only
+                    self.markers.publish(self.scene.array(m))
             self.out[self.topics.topic_of(m)].publish(String(data=encode(m).decode()))
         sim_s = self.lock.t * self.scenario.time.dt_s
         self.clock_pub.publish(ClockMsg(clock=Time(sec=int(sim_s), nanosec=int((sim_s % 1) * 1e9))))
@@ -242,7 +260,7 @@ class SimNode(Node):
     def take_request(self, kind: str, fields: dict) -> tuple[bool, str]:
         host = self.lock.host
         if kind != "reset":
-            return host.request(kind, fields, links=False)
+            return host.request(kind, fields)
         if set(fields) - {"suite", "seed"} or not isinstance(fields.get("seed"), int) or fields["seed"] < 0:
             return False, "reset: give `seed` (a non-negative integer) and optionally `suite`, nothing else"
         why = host.reset_refusal(str(fields.get("suite", "")))
@@ -292,6 +310,19 @@ class SimNode(Node):
             self.ended = time.monotonic()
             self.drain_timer = self.create_timer(0.05, self.drain, clock=self.steady)
 
+    def report_health(self) -> None:
+        lock, host = self.lock, self.lock.host
+        timed_out = bool(lock.running and lock.timeouts and lock.timeouts[-1][0] == lock.t - 1)
+        message = (f"lockstep timeout at step {lock.t - 1}" if timed_out else
+                   f"step {lock.t}" if lock.running else "waiting for the graph" if self.step_timer is None else
+                   "episode over")
+        self.diagnostics.publish(status_array(self.get_clock().now().to_msg(), "sim", WARN if timed_out else OK,
+                                              message, {
+            "episode": host.layout.episode_id, "step": lock.t, "mode": lock.mode,
+            "lockstep_timeouts": len(getattr(lock, "timeouts", [])), "missed_commands": host.missed,
+            "rejected_commands": host.rejected, "malformed_commands": self.malformed,
+            "links_cut": " ".join(host.links_cut) or "none", "link_fallbacks": sum(self.fallbacks.counts.values())}))
+
     # ------------------------------------------------------------------ the end
     def drain(self) -> None:
         """Wait for the step messages still in flight (the recorder), then report."""
@@ -302,6 +333,8 @@ class SimNode(Node):
 
     def report(self) -> None:
         metrics = self.lock.metrics(self.method)
+        if self.lock.host.schedule.links:
+            metrics["link_fallbacks"] = dict(self.fallbacks.counts)
         graph = self.lock.stats()
         graph.update(sim_wait_s=self.startup_s, episode_started_unix=self.started_unix, malformed_commands=self.malformed,
                      peak_rss_mb=peak_rss_mb(),

@@ -33,7 +33,7 @@ def layout_message(sim: C.FireFightSim, b: int, outbox: Outbox) -> EpisodeLayout
         nofly_polygons=[[tuple(v) for v in p.tolist()] for p in lay.polygons])
 
 
-def world_message(sim: C.FireFightSim, b: int, outbox: Outbox) -> WorldState:
+def world_message(sim: C.FireFightSim, b: int, outbox: Outbox, links_cut: list[str] = ()) -> WorldState:
     uf, ui = sim.uf[b], sim.ui[b]
     present = np.flatnonzero(sim.hi[b, :, C.PRESENT])
     hf, hi = sim.hf[b, present], sim.hi[b, present]
@@ -51,7 +51,7 @@ def world_message(sim: C.FireFightSim, b: int, outbox: Outbox) -> WorldState:
         hotspot_x=hf[:, C.HX].tolist(), hotspot_y=hf[:, C.HY].tolist(),
         hotspot_intensity=hf[:, C.INTENSITY].tolist(), hotspot_priority=hi[:, C.PRIORITY].tolist(),
         hotspot_appear_step=hi[:, C.APPEAR_STEP].tolist(), events=sim.event_causes(b),
-        done=bool(sim.ei[b, C.ENV_DONE]))
+        done=bool(sim.ei[b, C.ENV_DONE]), links_cut=list(links_cut))
 
 
 class ViewError(ValueError):

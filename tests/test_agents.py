@@ -19,6 +19,7 @@ from hierarchy.env import HierarchicalEnv
 from hierarchy.runner import random_masked, run_hierarchy, scripted
 from sim_node import core as C
 from sim_node.host import SimulatorHost
+from sim_node.injections import parse_injections
 from sim_node.scenario import SUITES, load_scenario
 from simkit import hierarchy_step, layout, run_steps, sim_on, tiny
 from uav_node import ua as UA
@@ -84,14 +85,15 @@ def test_messages_follow_the_topic_map_and_the_schedule():
 
 
 def test_a_cut_link_drops_its_messages_and_the_last_command_stays_in_force():
-    env = HierarchicalEnv(load_scenario("static"))
+    sc = load_scenario("static")
+    cuts = [{"link": {"action": a, "base": base, "peer": peer, "at_step": t}}
+            for a, t in (("cut", 12), ("restore", 100)) for base, peer in ((1, "cca"), (0, "uav_2"))]
+    env = HierarchicalEnv(sc, injections=parse_injections(cuts, sc))
     method = random_masked(env.caps)
     steps = run_steps(env, method, 4, 200)
     for level, _ in steps:  # up to step 12, before anyone has spoken
         if env.t == 12:
             break
-    env.cut("cca", "ba_1")
-    env.cut("ba_0", "uav_2")
     heard_by_1 = env.bas[1].assigned.copy()
     task_of_2 = env.uas[2].task
     changed_cca = changed_task = 0
@@ -107,8 +109,6 @@ def test_a_cut_link_drops_its_messages_and_the_last_command_stays_in_force():
     assert changed_cca and changed_task  # the uncut side moved on; the cut side kept the last command
     kinds = {type(m).__name__ for m, _ in env.finished_log.dropped}
     assert {"UavStatus"} <= kinds
-    env.restore("cca", "ba_1")
-    env.restore("ba_0", "uav_2")
     for _ in steps:
         if env.t % 6 == 1 and env.t > 100:
             break

@@ -76,7 +76,8 @@ def test_services_inject_during_the_run_and_the_replay_is_the_same_episode(tmp_p
     """Requests while the graph runs (static seed 35, which runs to the step limit, so the test's
     client, whose discovery can lag the graph on a loaded machine, finds the services while it
     runs; seed 0 was once over before it did): a fire and a failure for
-    the next step are accepted, bad ones refused with the reason (state unchanged); the sim's result
+    the next step are accepted, and a cut of CCA - BA 1, bad ones refused with the reason (state
+    unchanged); the sim's result
     lists the injections as applied, and `firefight sim --inject` of that list is the graph's episode."""
     from rcl_interfaces.msg import Parameter, ParameterValue
     from rcl_interfaces.srv import SetParameters
@@ -92,6 +93,7 @@ def test_services_inject_during_the_run_and_the_replay_is_the_same_episode(tmp_p
         replies["array"] = client.call("fire", request=SetParameters.Request(parameters=[
             Parameter(name="x_km", value=ParameterValue(type=8, double_array_value=[1.0, 2.0]))]))
         replies["link"] = client.call("link", {"action": "cut", "base": 1, "peer": "cca"})
+        replies["bad_link"] = client.call("link", {"action": "cut", "base": 1, "peer": "uav_0"})
         replies["twice"] = client.call("failure", request=SetParameters.Request(parameters=[
             Parameter(name="uav", value=ParameterValue(type=2, integer_value=1)),
             Parameter(name="uav", value=ParameterValue(type=2, integer_value=2))]))
@@ -117,7 +119,8 @@ def test_services_inject_during_the_run_and_the_replay_is_the_same_episode(tmp_p
     assert replies["bad_uav"] == (False, "request.failure: field `uav` is 12, there are 10 UAVs")
     assert not replies["unknown_field"][0] and "size" in replies["unknown_field"][1]
     assert replies["array"] == (False, "fire: field `x_km`: expected a bool, integer, double or string value")
-    assert not replies["link"][0] and "not carried by the node graph" in replies["link"][1]
+    assert replies["link"][0] and replies["link"][1].startswith("cut base 1 - cca at step "), replies["link"]
+    assert replies["bad_link"] == (False, "request.link: field `peer` is 'uav_0', which belongs to base 0, not 1")
     assert replies["twice"] == (False, "failure: field `uav` is given twice")
     assert not replies["wrong_type"][0] and "$.x_km" in replies["wrong_type"][1]
     assert not replies["weak_fire"][0] and "field `intensity` is 80.0" in replies["weak_fire"][1]
@@ -127,13 +130,14 @@ def test_services_inject_during_the_run_and_the_replay_is_the_same_episode(tmp_p
     assert replies["reset_trace"] == (False, "reset: this node records one episode to trace_file; a reset "
                                              "would mix two")
     applied = result["graph"]["injections"]
-    assert [next(iter(i)) for i in applied] == ["fire", "failure"]
+    assert [next(iter(i)) for i in applied] == ["fire", "failure", "link"]
     replay = tmp_path / "replay.yaml"
     replay.write_text(yaml.safe_dump(applied))
     sc = load_scenario("static")
     expected = make_method("scripted", sc).run(35, trace=tmp_path / "in_process.jsonl",
                                                 injections=load_injections(replay, sc)).metrics
     assert result["metrics"] == expected and expected["arrivals"] == 1 and expected["failures"] == 1
+    assert expected["link_fallbacks"]["ba_kept_assignment"] > 0  # the cut took effect on the graph as in-process
     assert first_divergence(tmp_path / "in_process.jsonl", tmp_path / "graph.jsonl") is None
     # the thin client with no graph: no reply, exit status 2
     assert firefight(["inject", "failure", "--uav", "3", "--domain-id", str(domain_id), "--timeout", "2"]) == 2

@@ -244,7 +244,7 @@ def test_a_request_during_the_episode_equals_the_same_injection_in_a_file(static
             replies.append(env.host.request("failure", dict(FAILURE["failure"])))
             replies.append(env.host.request("failure", {"uav": 12}))
             replies.append(env.host.request("fire", {"x_km": 40, "y_km": 62, "intensity": 3500, "at_step": 9}))
-            replies.append(env.host.request("link", {"action": "cut", "base": 0, "peer": "cca"}, links=False))
+            replies.append(env.host.request("link", {"action": "cut", "base": 1, "peer": "uav_0"}))
         for level in LEVELS:
             agents = env.agents[level]
             env.act(level, {t.agent: agents[t.agent].choose(t) for t in env.observe(level)})
@@ -254,7 +254,7 @@ def test_a_request_during_the_episode_equals_the_same_injection_in_a_file(static
     assert replies[1] == (True, f"uav_0 fails at step {FAIL_STEP}, repaired 12 steps after landing")
     assert replies[2] == (False, "request.failure: field `uav` is 12, there are 10 UAVs")
     assert replies[3] == (False, "field `at_step` is 9, step 10 has already been published")
-    assert not replies[4][0] and "not carried by the node graph" in replies[4][1]
+    assert not replies[4][0] and "belongs to base 0" in replies[4][1]
     from sim_node.metrics import episode_metrics
     by_request = episode_metrics(env.sim, 0) | {"trajectory_sha256": digest.hexdigest()}
     filed = HierarchicalEnv(static, injections=parse_injections([FIRE, FAILURE], static))

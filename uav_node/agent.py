@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from firefight_msgs_json import BaTask, EpisodeLayout, UavCommand, UavStatus, WorldState
-from hierarchy.agent import Agent, Turn
+from hierarchy.agent import Agent, Turn, ba_decides
 from sim_node import core as C
 from uav_node import ua as UA
 
@@ -24,6 +24,7 @@ class UavAgent(Agent):
         self.home = int(self.view.home[self.id])
         self.task = -1                 # the hotspot its base gave it, as last heard
         self.task_drops = 0            # its drop count when that task was given
+        self.task_step = -1            # the step of that BaTask
         self.last_action = None
         self.src_slot = np.full(self.caps.ua_sources, -1, np.int64)
 
@@ -35,9 +36,11 @@ class UavAgent(Agent):
                 raise ValueError(f"{msg.SCHEMA}: field `$.uav` is {msg.uav}, this is UAV {self.id}")
             if not -1 <= msg.hotspot < self.view.n_hotspots:
                 raise ValueError(f"{msg.SCHEMA}: field `$.hotspot` is {msg.hotspot}, out of range")
-            self.task, self.task_drops = msg.hotspot, msg.drops_at_tasking
+            self.task, self.task_drops, self.task_step = msg.hotspot, msg.drops_at_tasking, msg.step
 
     def observe(self) -> Turn:
+        if ba_decides(self.levels.intervals, self.t, self.event, self.event_before) and self.task_step < self.t:
+            self.fallback(f"no task from ba_{self.home}; keeping hotspot {self.task} (step {self.task_step})")
         view, caps = self.view, self.caps
         obs = np.zeros(caps.ua_obs)
         mask = np.zeros(caps.ua_heads, np.bool_)

@@ -5,8 +5,9 @@ base_node/, uav_node/ `agent.py`) with its policy, subscribes and publishes what
 (firefight_msgs_json/topics.py) and hands every message to the agent's inbox
 (hierarchy/inbox.py), which decides when the agent's input for a step is complete. The node holds
 no decision logic: it moves bytes between DDS and the inbox, publishes what the agent says, and
-logs. A message that is malformed, stale or refused by the agent is logged with the reason and
-dropped; the agent's state is unchanged. An unexpected error in a callback is logged and the node
+logs, and once a second reports its health on /diagnostics (firefight_ros/diagnostics.py). A
+message that is malformed, stale or refused by the agent is logged with the reason and dropped; the
+agent's state is unchanged. An unexpected error in a callback is logged and the node
 keeps running (the simulator's lockstep timeout then covers the step).
 
 Parameters (all read-only; `ros2_ws/params.yaml`):
@@ -22,6 +23,8 @@ from __future__ import annotations
 
 from functools import partial
 
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
 from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 from std_msgs.msg import String
@@ -29,6 +32,7 @@ from std_msgs.msg import String
 from firefight_msgs_json import encode
 from firefight_msgs_json.ordering import new_boot_id
 from firefight_msgs_json.topics import TopicMap
+from firefight_ros.diagnostics import DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, OK, PERIOD_S, WARN, status_array
 from firefight_ros.params import ParameterError, declare, declare_world
 from firefight_ros.qos import profile
 from hierarchy.inbox import AgentInbox
@@ -60,6 +64,10 @@ class AgentNode(Node):
                      for t in self.topics.subscriptions(self.agent.name) if t.message is not None]
         self.debug = self.get_logger().get_effective_level() <= LoggingSeverity.DEBUG
         self.inbox.explain = self.debug
+        self.greedy = greedy
+        self.errors = self.errors_reported = 0
+        self.diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, profile(DIAGNOSTICS_QOS))
+        self.create_timer(PERIOD_S, self.report_health, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"{self.agent.name}: policy {self.policy_spec} ({'argmax' if greedy else 'sampled'}), "
             f"suite {self.scenario.name}; {len(self.subs)} subscriptions, {len(self.out)} publishers")
@@ -80,8 +88,25 @@ class AgentNode(Node):
             if result.published and self.debug:
                 self.get_logger().debug(result.explanation)
         except Exception as e:  # a fault of ours, not bad input: keep the node and its state
+            self.errors += 1
             self.get_logger().error(f"{self.agent.name}: could not take a {kind.SCHEMA} message: "
                                     f"{type(e).__name__}: {e}")
+
+    def report_health(self) -> None:
+        a, inbox = self.agent, self.inbox
+        on_fallback = bool(a.fallback_notes) and inbox.decided_step == a.t
+        if self.errors > self.errors_reported:
+            level, message = ERROR, f"{self.errors - self.errors_reported} callback error(s) since the last report"
+        elif on_fallback:
+            level, message = WARN, a.fallback_notes[-1]
+        else:
+            level, message = OK, f"policy {self.policy_spec} loaded; last decision at step {inbox.decided_step}"
+        self.errors_reported = self.errors
+        self.diagnostics.publish(status_array(self.get_clock().now().to_msg(), a.name, level, message, {
+            "policy": self.policy_spec, "policy_loaded": True, "decision": "argmax" if self.greedy else "sampled",
+            "episode": inbox.episode or "", "step": a.t, "last_decision_step": inbox.decided_step,
+            "fallbacks": a.fallbacks, "messages_malformed": inbox.malformed, "messages_refused": inbox.refused,
+            "messages_cut": inbox.cut_dropped, "callback_errors": self.errors}))
 
 
 def log_notes(log, notes) -> None:
