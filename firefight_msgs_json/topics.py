@@ -34,18 +34,27 @@ CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 READER_DEPTH = 32
 
 
+# A node whose writer on a waited-for topic asserts no liveliness for this long is taken for dead,
+# and its peers stop waiting for it (hierarchy/inbox.py): below the lockstep timeout (5 s), so a
+# crashed base or CCA costs its peers one lease, not a timeout at each step it would have spoken.
+PEER_LEASE_S = 2.0
+
+
 @dataclass(frozen=True)
 class Qos:
     """A topic's QoS: reliable or best effort, transient_local (latched: a late joiner gets the
-    writer's last `depth` samples) or volatile, the writer's history depth, and why."""
+    writer's last `depth` samples) or volatile, the writer's history depth, and why; `lease_s`:
+    automatic liveliness with that lease (the topics a decision waits for), None the default."""
     reliable: bool
     transient_local: bool
     depth: int
     why: str
+    lease_s: float | None = None
 
     def describe(self) -> str:
         return (f"{'reliable' if self.reliable else 'best effort'}, "
-                f"{'transient_local' if self.transient_local else 'volatile'}, depth {self.depth}")
+                f"{'transient_local' if self.transient_local else 'volatile'}, depth {self.depth}"
+                + (f", liveliness lease {self.lease_s:g} s" if self.lease_s else ""))
 
 
 LAYOUT_QOS = Qos(True, True, 1, "sent once per episode: a node that starts or restarts mid-episode must still get it")
@@ -54,10 +63,11 @@ WORLD_QOS = Qos(True, True, 1, "the latest world state is the whole situation, s
 EVENT_QOS = Qos(True, False, 10, "news of its step, for people watching; agents read E_t from the world state, so a "
                                  "late joiner needs no old events")
 ASSIGNMENT_QOS = Qos(True, True, 1, "the complete hotspot -> base map in force: a (re)started base resumes from the "
-                                    "last one")
-TASK_QOS = Qos(True, True, 1, "the complete task in force: a restarted UAV node resumes from the last one")
+                                    "last one; liveliness: the bases stop waiting for a dead CCA", PEER_LEASE_S)
+TASK_QOS = Qos(True, True, 1, "the complete task in force: a restarted UAV node resumes from the last one; "
+                              "liveliness: a UAV stops waiting for a dead base", PEER_LEASE_S)
 SUMMARY_QOS = Qos(True, True, 1, "the CCA waits for each base's latest summary; a (re)started CCA gets every base's "
-                                 "back")
+                                 "back; liveliness: the CCA stops waiting for a dead base", PEER_LEASE_S)
 COMMAND_QOS = Qos(True, True, 1, "lockstep needs every command: one written before the simulator's reader matched "
                                  "(start-up, a restarted UAV node) is still delivered; a stale one is refused by its "
                                  "step tag")

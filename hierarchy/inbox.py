@@ -9,7 +9,9 @@ an `AgentInbox`, which
   (another episode's, an index out of range); the agent's state is unchanged by a refused message;
 - runs the emulated network under the agent (`LinkFilter`, hierarchy/links.py): a message sent
   over a link cut at its step is dropped before the agent sees it (one that comes before its step's
-  world state waits for it), and the waiting rule below does not wait for a peer whose link is cut;
+  world state waits for it), and the waiting rule below does not wait for a peer whose link is cut,
+  nor for one the transport says is dead (`peer_lost`: its writer's QoS liveliness lapsed) until it
+  is back (`peer_back`);
 - holds the messages of an episode whose layout has not arrived yet, and starts the episode when
   it does;
 - lets the agent decide at its current step exactly when the set of inputs it waits for is complete
@@ -63,6 +65,7 @@ class AgentInbox:
         self.links = LinkFilter(agent.name)
         self.malformed = self.refused = 0  # messages dropped, with the reason logged
         self.cut_dropped = 0               # messages a cut link dropped
+        self.lost: set[str] = set()        # peers the transport says are dead (liveliness)
         self.explain = True                # write Result.explanation (a node logging at debug level)
         self._new_episode()
 
@@ -209,6 +212,24 @@ class AgentInbox:
         if ba_decides(iv, a.t, a.event, a.event_before):
             self.ba_last = a.t
 
+    # ------------------------------------------------------------------ dead peers
+    def peer_lost(self, peer: str) -> Result:
+        """The transport lost `peer` (its writer's liveliness lapsed): stop waiting for it, and
+        decide now if that was all the agent waited for."""
+        result = Result()
+        if peer not in self.lost:
+            self.lost.add(peer)
+            result.notes.append(("warn", f"{self.agent.name}: {peer} lost (liveliness): not waiting for it"))
+            self._decide_if_ready(result)
+        return result
+
+    def peer_back(self, peer: str) -> Result:
+        result = Result()
+        if peer in self.lost:
+            self.lost.discard(peer)
+            result.notes.append(("info", f"{self.agent.name}: {peer} is back"))
+        return result
+
     # ------------------------------------------------------------------ deciding
     def ready(self) -> bool:
         """Is the agent's input for its current step complete (docs/interfaces.md)?"""
@@ -218,7 +239,7 @@ class AgentInbox:
         iv = a.levels.intervals
         patient = self.joining and self.worlds_since_join < PATIENCE  # still waiting for latched inputs
         gave_up = self.joining and self.worlds_since_join >= PATIENCE
-        cut = self.links.cut
+        cut = self._silent
         if a.level == "ua":
             if (ba_decides(iv, a.t, a.event, a.event_before) and self.task_step < a.t
                     and not cut(f"ba_{a.home}", a.t)):
@@ -238,6 +259,10 @@ class AgentInbox:
         if s >= 0 and any(self.summary_step.get(j, -1) < s and not cut(f"ba_{j}", s) for j in bases):
             return False
         return not (patient and any(j not in self.summary_step for j in bases))
+
+    def _silent(self, peer: str, step: int) -> bool:
+        """No message from `peer` will come for `step`: its link is cut then, or it is lost."""
+        return peer in self.lost or bool(self.links.cut(peer, step))
 
     def _decide_if_ready(self, result: Result) -> None:
         if not self.ready():

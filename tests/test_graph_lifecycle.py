@@ -59,9 +59,11 @@ def _task_over(world, task, base, assignment, i_safe):
 
 def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_path, domain_id):
     """A tasked UAV's node (one not of base 1), then base 1's, are killed (SIGKILL) while they hold
-    tasks, and started again once the simulator has timed out on them. From the step after the
-    restarted node's first command there is no timeout; the UAV's first status and the base's first
-    tasks carry the tasks in force before the kill (unless the world state shows a task over)."""
+    tasks, and started again: the UAV once the simulator has timed out on it, the base once its
+    UAVs and the CCA have lost it (QoS liveliness) and stopped waiting for it. From the step after
+    the restarted node's first command there is no timeout; the UAV's first status carries its task
+    in force before the kill; the base's UAVs kept its tasks while it was down, the restarted base
+    took back those not over, and its UAVs saw it back."""
     base = 1
     base_uavs = [4, 5, 6]
     others = [0, 1, 2, 3, 7, 8, 9]  # static: UAVs 0-3 at base 0, 4-6 at base 1, 7-9 at base 2
@@ -81,21 +83,26 @@ def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_pa
             return sum(1 for line in lines if "lockstep timeout at step" in line
                        and any(re.search(rf"\buav_{i}\b", line.split("no command from", 1)[-1]) for i in uavs))
 
-        def down_for_a_timeout(name, uavs):  # kill; start again once the simulator has timed out on it
-            before = timeouts_on(uavs)
+        def lost(peer, by):  # the nodes' own account: "uav_4: ba_1 lost (liveliness): not waiting for it"
+            return all(f"{n}: {peer} lost (liveliness)" in graph.log_tail(n, 100_000) for n in by)
+
+        def down_until(name, noticed, what):  # kill; start again once the graph has noticed
             graph.kill(name)
             killed = watch.step
-            # watch.step > killed is not enough: the node's command for the current step may be in already
-            wait_for(lambda: timeouts_on(uavs) > before, 60, f"a lockstep timeout while {name} is down")
+            wait_for(noticed, 60, f"{what} while {name} is down")
             graph.spawn(name)
             return killed
 
         # which UAVs hold tasks when depends on the episode; take the first one tasked from step 15
         uav, = wait_for(lambda: watch.step >= 15 and [i for i in others if tasked(i)][:1], 120,
                         "a UAV not of base 1 holding a task")
-        killed_uav = down_for_a_timeout(f"uav_{uav}", [uav])
+        before = timeouts_on([uav])
+        # watch.step > killed is not enough: the node's command for the current step may be in already
+        killed_uav = down_until(f"uav_{uav}", lambda: timeouts_on([uav]) > before, "a lockstep timeout")
         wait_for(lambda: watch.step >= killed_uav + 25 and tasked(*base_uavs), 120, "a task at base 1")
-        killed_base = down_for_a_timeout(f"ba_{base}", base_uavs)  # its UAVs wait for its tasks
+        # its UAVs and the CCA wait for its messages until its writers' liveliness lapses
+        killed_base = down_until(f"ba_{base}", lambda: lost(f"ba_{base}", ["cca"] + [f"uav_{i}" for i in base_uavs]),
+                                 "its peers losing it")
         result = graph.wait(300)
     finally:
         watch.close()
@@ -121,19 +128,27 @@ def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_pa
     last_task = [m for s, m in _msgs(lines, "ba_task", uav=uav) if s <= step][-1]
     assert (status["hotspot"], status["drops_at_tasking"]) == (last_task["hotspot"], last_task["drops_at_tasking"])
     assert status["hotspot"] >= 0
-    # the restarted base took its UAVs' tasks back from their latched status
+    # while base 1 was down its UAVs kept the tasks it had given them (the fallback), and the
+    # restarted base took back those not over from their latched statuses (BaseAgent.restore,
+    # tests/test_inbox.py); with its peers no longer waiting, the episode ran on meanwhile
     i_safe = C.FireFightSim(load_scenario("static"), 1).params[C.P_I_SAFE]
     old = {i: [m for s, m in _msgs(lines, "ba_task", uav=i, boot_id=boots[f"ba_{base}"][0])][-1] for i in base_uavs}
-    kept = 0
+    held = 0
     for i in base_uavs:
+        statuses = [m for s, m in _msgs(lines, "uav_status", sender=f"uav_{i}") if old[i]["step"] < s < rejoin_base]
+        assert statuses and all((m["hotspot"], m["drops_at_tasking"]) == (old[i]["hotspot"], old[i]["drops_at_tasking"])
+                                for m in statuses), i
+        held += old[i]["hotspot"] >= 0
         s, new = next(_msgs(lines, "ba_task", uav=i, boot_id=boots[f"ba_{base}"][1]))
         assignment = [m for t, m in _msgs(lines, "cca_assignment") if t <= s][-1]
         if old[i]["hotspot"] >= 0 and not _task_over(worlds[s], old[i], base, dict(zip(assignment["hotspot_id"],
                                                                                          assignment["base"])), i_safe):
             assert (new["hotspot"], new["drops_at_tasking"]) == (old[i]["hotspot"], old[i]["drops_at_tasking"])
-            kept += 1
-    assert kept >= 1
+    assert held >= 1
     assert result["metrics"]["steps"] > rejoin_base
+    for i in base_uavs:  # its UAVs lost it, then saw it back (its new writers alive)
+        log = graph.log_tail(f"uav_{i}", 100_000)
+        assert f"uav_{i}: ba_{base} is back" in log[log.index(f"uav_{i}: ba_{base} lost (liveliness)"):]
 
 
 def _tampered_policy(tmp_path):

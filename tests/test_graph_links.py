@@ -3,7 +3,8 @@ drops what a cut link carries, the agents fall back to the last valid command, l
 waiting on the cut link, and the episode is the in-process bus's with the same cuts, step for
 step: the same metrics (link_fallbacks included), the same trace (dropped messages included), no
 lockstep timeout, and every fallback in the nodes' logs and their /diagnostics. One process per
-node: the real transport. A watcher also sees the simulator's RViz markers."""
+node: the real transport. A watcher also sees the simulator's RViz markers, and bad messages sent
+to a UAV, a base and the CCA node once the episode is over are logged and dropped, the nodes alive."""
 
 import json
 import time
@@ -15,11 +16,19 @@ pytest.importorskip("rclpy")
 
 from evaluation.methods import make_method  # noqa: E402
 from firefight_ros.graph import GraphConfig  # noqa: E402
-from rosgraph import EQUIVALENCE_TIMEOUT_S, SpunNode, domain_for, run_graph  # noqa: E402
+from firefight_msgs_json import VERSION  # noqa: E402
+from rosgraph import EQUIVALENCE_TIMEOUT_S, SpunNode, domain_for, run_graph, wait_for  # noqa: E402
 from sim_node.injections import load_injections, uav_base  # noqa: E402
 from sim_node.scenario import load_scenario  # noqa: E402
 from sim_node.tracediff import first_divergence  # noqa: E402
 from simkit import scenario as user_scenario  # noqa: E402
+
+
+ENVELOPE = {"version": VERSION, "boot_id": 10**18, "seq": 1, "step": 3}
+BAD = {"/firefight/uav_2/task": '{"schema": "firefight/ba_task", "version"',
+       "/firefight/cca/assignment": json.dumps({**ENVELOPE, "schema": "firefight/cca_assignment", "sender": "cca",
+                                                "version": 1, "episode_id": "x", "hotspot_id": [], "base": []}),
+       "/firefight/ba_0/summary": json.dumps({**ENVELOPE, "schema": "firefight/ba_summary", "sender": "ba_0"})}
 
 
 def link(action, base, peer, at_step):
@@ -41,6 +50,15 @@ class Monitor(SpunNode):
                                       QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                                  durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._spin_start()
+
+    def send(self, topic, data):
+        from std_msgs.msg import String
+
+        from firefight_msgs_json.topics import TASK_QOS
+        from firefight_ros.qos import profile
+        pub = self.node.create_publisher(String, topic, profile(TASK_QOS))
+        wait_for(lambda: pub.get_subscription_count() > 0, 30, f"the node on {topic} matched")
+        pub.publish(String(data=data))
 
     def on_diagnostics(self, msg):
         for s in msg.status:
@@ -65,7 +83,7 @@ def test_a_cut_graph_is_the_cut_bus_step_for_step(tmp_path):
                       lockstep_timeout_s=EQUIVALENCE_TIMEOUT_S, trace_file=str(tmp_path / "graph.jsonl"),
                       inject_file=str(inject), run_dir=str(tmp_path / "run"))
     monitor = Monitor(cfg.domain_id)
-    final = {}
+    final, bad_seen = {}, {}
 
     def until_every_agent_reported(graph):  # the episode is over; the agents still report once a second
         last = str(json.loads(graph.result_file.read_text())["metrics"]["steps"])
@@ -75,6 +93,13 @@ def test_a_cut_graph_is_the_cut_bus_step_for_step(tmp_path):
             if all(final.get(n, (0, "", {"step": "-1"}))[2]["step"] == last for n in graph.names[1:]):
                 break
             time.sleep(0.2)
+        # bad input to three kinds of node, each in its own process: logged, dropped, no crash
+        for topic, data in BAD.items():
+            monitor.send(topic, data)
+        wait_for(lambda: all(int(monitor.status[n][2]["messages_malformed"]) >= 1 for n in ("uav_2", "ba_0", "cca")),
+                 30, "the bad messages reported on /diagnostics")
+        bad_seen.update({n: graph.log_tail(n, 100_000) for n in ("uav_2", "ba_0", "cca")})
+        bad_seen["alive"] = graph.alive()
 
     try:
         result, graph = run_graph(cfg, during=until_every_agent_reported)
@@ -97,3 +122,7 @@ def test_a_cut_graph_is_the_cut_bus_step_for_step(tmp_path):
     assert all(final[n][2]["policy_loaded"] == "True" and final[n][2]["policy"] == "scripted" for n in fallbacks)
     assert int(final["uav_1"][2]["messages_cut"]) > 0 and int(final["uav_0"][2]["messages_cut"]) == 0
     assert monitor.markers is not None and {m.ns for m in monitor.markers.markers} >= {"bases", "uavs", "sources"}
+    assert set(bad_seen["alive"]) >= set(graph.names[1:])  # no agent node died of it
+    assert "uav_2: dropped a message: firefight/ba_task: not valid JSON" in bad_seen["uav_2"]
+    assert "ba_0: dropped a message: firefight/cca_assignment: field `$.version` is 1" in bad_seen["ba_0"]
+    assert "cca: dropped a message: firefight/ba_summary: Object missing required field" in bad_seen["cca"]

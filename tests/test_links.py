@@ -12,7 +12,7 @@ import pytest
 
 from firefight_msgs_json import BaTask
 from hierarchy.env import LEVELS, HierarchicalEnv
-from hierarchy.links import LinkFilter
+from hierarchy.links import LinkFilter, receivers
 from hierarchy.runner import run_hierarchy, scripted
 from sim_node import core as C
 from sim_node.injections import parse_injections, uav_base
@@ -131,3 +131,34 @@ def test_link_fallbacks_are_counted_in_the_metrics_and_agree_with_the_agents(sta
     assert counts["uav_kept_task"] == sum(a.fallbacks for a in env.uas) > 0
     assert sum(a.fallbacks for a in env.bas) == env.bas[1].fallbacks
     assert "link_fallbacks" not in run_hierarchy(HierarchicalEnv(static), scripted(env.caps), 0).metrics
+
+
+def test_a_lost_peer_is_not_waited_for_and_the_agent_keeps_its_last_task(static):
+    """What a node does when its base's writers lose their liveliness (a crashed base node): the UAV
+    waiting for its base's task at a BA step decides on its last task at once, and notes the
+    fallback; once the base is back it waits for its tasks again."""
+    from firefight_msgs_json import WorldState, encode
+    from hierarchy.inbox import AgentInbox
+    from uav_node.agent import UavAgent
+    env = HierarchicalEnv(static)
+    method = scripted(env.caps)
+    env.use(method.policies, method.greedy)
+    env.reset(0)
+    inbox = AgentInbox(UavAgent(4, static, env.levels, method.policies["ua"]))
+    base = f"ba_{uav_base(static, 4)}"
+    while env.t < 10:  # the UAV behind its inbox hears what the bus's UAV 4 hears, up to step 9
+        for level in LEVELS:
+            agents = env.agents[level]
+            env.act(level, {t.agent: agents[t.agent].choose(t) for t in env.observe(level)})
+        for m in env.finished_log.messages:
+            if "uav_4" in receivers(m, static.n_bases, static.n_uavs):
+                inbox.offer(encode(m), type(m))
+    world = next(m for m in env.log.messages if isinstance(m, WorldState))  # step 10's: a BA step
+    assert world.step == 10
+    r = inbox.offer(encode(world), WorldState)
+    assert not r.published                                  # it waits for its base's task of step 10
+    r = inbox.peer_lost(base)
+    assert len(r.published) == 2 and r.published[1].hotspot == env.uas[4].task  # decided, its task kept
+    assert ("warn", f"uav_4: {base} lost (liveliness): not waiting for it") in r.notes
+    assert any(sev == "info" and "uav_4: fallback at step 10: no task from" in text for sev, text in r.notes)
+    assert inbox.peer_back(base).notes == [("info", f"uav_4: {base} is back")] and not inbox.lost

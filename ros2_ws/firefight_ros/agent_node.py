@@ -5,7 +5,9 @@ base_node/, uav_node/ `agent.py`) with its policy, subscribes and publishes what
 (firefight_msgs_json/topics.py) and hands every message to the agent's inbox
 (hierarchy/inbox.py), which decides when the agent's input for a step is complete. The node holds
 no decision logic: it moves bytes between DDS and the inbox, publishes what the agent says, and
-logs, and once a second reports its health on /diagnostics (firefight_ros/diagnostics.py). A
+logs, and once a second reports its health on /diagnostics (firefight_ros/diagnostics.py). On the
+topics a decision waits for, a writer whose QoS liveliness lapses is a dead peer: the inbox stops
+waiting for it until it is back (`peer_lost`, `peer_back`). A
 message that is malformed, stale or refused by the agent is logged with the reason and dropped; the
 agent's state is unchanged. An unexpected error in a callback is logged and the node
 keeps running (the simulator's lockstep timeout then covers the step).
@@ -25,6 +27,7 @@ from functools import partial
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 from std_msgs.msg import String
@@ -59,9 +62,12 @@ class AgentNode(Node):
         self.topics = TopicMap(self.scenario)
         self.out = {t.name: self.create_publisher(String, t.name, profile(t.qos))
                     for t in self.topics.publications(self.agent.name)}
-        self.subs = [self.create_subscription(String, t.name, partial(self.on_message, t.message),
-                                              profile(t.qos, reader=True))
-                     for t in self.topics.subscriptions(self.agent.name) if t.message is not None]
+        # on the topics a decision waits for, a writer whose liveliness lapses is a dead peer
+        self.subs = [self.create_subscription(
+            String, t.name, partial(self.on_message, t.message), profile(t.qos, reader=True),
+            event_callbacks=SubscriptionEventCallbacks(liveliness=partial(self.on_liveliness, t.publisher))
+            if t.qos.lease_s else None)
+            for t in self.topics.subscriptions(self.agent.name) if t.message is not None]
         self.debug = self.get_logger().get_effective_level() <= LoggingSeverity.DEBUG
         self.inbox.explain = self.debug
         self.greedy = greedy
@@ -81,15 +87,29 @@ class AgentNode(Node):
 
     def on_message(self, kind, msg: String) -> None:
         try:
-            result = self.inbox.offer(msg.data, kind)
-            for m in result.published:
-                self.out[self.topics.topic_of(m)].publish(String(data=encode(m).decode()))
-            log_notes(self.get_logger(), result.notes)
-            if result.published and self.debug:
-                self.get_logger().debug(result.explanation)
+            self.emit(self.inbox.offer(msg.data, kind))
         except Exception as e:  # a fault of ours, not bad input: keep the node and its state
             self.errors += 1
             self.get_logger().error(f"{self.agent.name}: could not take a {kind.SCHEMA} message: "
+                                    f"{type(e).__name__}: {e}")
+
+    def emit(self, result) -> None:
+        """What the inbox says: the agent's messages, if it decided, and the notes."""
+        for m in result.published:
+            self.out[self.topics.topic_of(m)].publish(String(data=encode(m).decode()))
+        log_notes(self.get_logger(), result.notes)
+        if result.published and self.debug:
+            self.get_logger().debug(result.explanation)
+
+    def on_liveliness(self, peer: str, info) -> None:
+        try:
+            if info.alive_count == 0 and (info.alive_count_change < 0 or info.not_alive_count_change > 0):
+                self.emit(self.inbox.peer_lost(peer))
+            elif info.alive_count > 0 and info.alive_count_change > 0:
+                self.emit(self.inbox.peer_back(peer))
+        except Exception as e:  # a fault of ours: keep the node
+            self.errors += 1
+            self.get_logger().error(f"{self.agent.name}: could not take {peer}'s liveliness change: "
                                     f"{type(e).__name__}: {e}")
 
     def report_health(self) -> None:
@@ -99,6 +119,8 @@ class AgentNode(Node):
             level, message = ERROR, f"{self.errors - self.errors_reported} callback error(s) since the last report"
         elif on_fallback:
             level, message = WARN, a.fallback_notes[-1]
+        elif inbox.lost:
+            level, message = WARN, f"lost (liveliness): {', '.join(sorted(inbox.lost))}"
         else:
             level, message = OK, f"policy {self.policy_spec} loaded; last decision at step {inbox.decided_step}"
         self.errors_reported = self.errors
@@ -106,7 +128,8 @@ class AgentNode(Node):
             "policy": self.policy_spec, "policy_loaded": True, "decision": "argmax" if self.greedy else "sampled",
             "episode": inbox.episode or "", "step": a.t, "last_decision_step": inbox.decided_step,
             "fallbacks": a.fallbacks, "messages_malformed": inbox.malformed, "messages_refused": inbox.refused,
-            "messages_cut": inbox.cut_dropped, "callback_errors": self.errors}))
+            "messages_cut": inbox.cut_dropped, "peers_lost": " ".join(sorted(inbox.lost)) or "none",
+            "callback_errors": self.errors}))
 
 
 def log_notes(log, notes) -> None:

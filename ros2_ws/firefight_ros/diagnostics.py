@@ -6,8 +6,9 @@ episode goes (docs/interfaces.md, 'Watching the graph'):
 - every agent node: `policy`, `policy_loaded` (a node whose policy does not load does not start),
   `decision` (argmax or sampled), `episode`, `step`, `last_decision_step`, `fallbacks` (decisions
   this episode without an input that did not come: hierarchy/links.py), `messages_malformed`,
-  `messages_refused`, `messages_cut` (dropped by a cut link), `callback_errors`; level WARN while
-  its latest decision was a fallback, ERROR after a callback failed since the last report;
+  `messages_refused`, `messages_cut` (dropped by a cut link), `peers_lost` (by liveliness),
+  `callback_errors`; level WARN while its latest decision was a fallback or a peer is lost, ERROR
+  after a callback failed since the last report;
 - the simulator: `episode`, `step`, `mode`, `lockstep_timeouts`, `missed_commands`,
   `rejected_commands`, `malformed_commands`, `links_cut`, `link_fallbacks`; WARN when the latest
   step timed out.
