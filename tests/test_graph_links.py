@@ -67,8 +67,11 @@ class Monitor(SpunNode):
 
 def test_a_cut_graph_is_the_cut_bus_step_for_step(tmp_path):
     """Static seed 0 for 8 min (48 steps): CCA - BA 1 cut at step 10 and BA 0 - UAV 1 at 12, both
-    restored by step 34, so new commands flow again before the end."""
-    user_scenario(tmp_path, time={"step_limit_min": 8})
+    restored by step 34, so new commands flow again before the end. A short fuel range with the
+    low-fuel threshold at 75 % makes UAVs cross it within the episode: low-fuel events (once per
+    crossing, tests/test_events.py) and the decisions they trigger are the in-process run's too."""
+    user_scenario(tmp_path, time={"step_limit_min": 8}, uav={"fuel_capacity_kg": 1200},
+                  events={"low_fuel_ratio": 0.75})
     sc = load_scenario(path=tmp_path / "scenario.yaml")
     assert uav_base(sc, 1) == 0
     items = [link("cut", 1, "cca", 10), link("cut", 0, "uav_1", 12),
@@ -78,6 +81,7 @@ def test_a_cut_graph_is_the_cut_bus_step_for_step(tmp_path):
     expected = make_method("scripted", sc).run(0, trace=tmp_path / "in_process.jsonl",
                                                 injections=load_injections(inject, sc)).metrics
     counts = expected["link_fallbacks"]
+    assert expected["events_by_cause"]["low_fuel"] > 0
     assert counts["ba_kept_assignment"] > 0 and counts["cca_kept_summary"] > 0 and counts["uav_kept_task"] > 0
     cfg = GraphConfig(scenario_file=str(tmp_path / "scenario.yaml"), seed=0, domain_id=domain_for("links"),
                       lockstep_timeout_s=EQUIVALENCE_TIMEOUT_S, trace_file=str(tmp_path / "graph.jsonl"),
