@@ -109,15 +109,19 @@ def test_a_cut_uav_whose_fuel_runs_low_goes_home_with_its_task_unfinished(static
     seen = []
     for env in episode(low, [link("cut", 0, "uav_0", 8)], until=60):
         s, ua = env.sim, env.uas[0]
+        tmp = np.zeros((s.geo.gdist.shape[1] + 2, 2))
+        sortie = C.check_command(0, 0, C.GOTO_HOTSPOT, ua.task, s.params, s.uf, s.ui, s.hf, s.hi, s.sf, s.ei, s.geo,
+                                 tmp, s.n_uav, s.n_sources, s.n_hotspots)[0] if ua.task >= 0 else None
         seen.append((env.t, int(s.ui[0, 0, C.STATUS]), ua.task, ua.task_step,
-                     ua.task >= 0 and s.hi[0, ua.task, C.PRESENT] and s.hf[0, ua.task, C.INTENSITY] > 0))
+                     ua.task >= 0 and s.hi[0, ua.task, C.PRESENT] and s.hf[0, ua.task, C.INTENSITY] > 0, sortie))
         env0 = env
-    home = [t for t, status, task, task_step, burning in seen
+    home = [t for t, status, task, task_step, burning, _ in seen
             if status == C.ST_RETURNING and task >= 0 and burning and task_step < 8]
     assert home, "UAV 0 never went home with its task burning"
     t = home[0]
-    before = [row for row in seen if row[0] == t - 1][0]
-    assert before[1] != C.ST_RETURNING and before[2] == seen[-1][2]  # it turned home at t, task kept
+    before = [row for row in seen if row[0] == t - 1][0]  # the state it decided on
+    assert before[1] != C.ST_RETURNING and before[2] == seen[-1][2]  # it turned home then, its task kept
+    assert C.REFUSAL_NAMES[before[5]] == "fuel_reserve"             # ... because the sortie was refused for fuel
     assert env0.uas[0].fallbacks > 0
 
 

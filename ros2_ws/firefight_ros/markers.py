@@ -7,7 +7,7 @@ latest one (the topic is latched):
   `Q 0.80` in `source_q` from their quality), no-fly zones (`nofly`: red outlines);
 - hotspots (`hotspots`, id = hotspot id): spheres sized and coloured by intensity, yellow at 0 to
   red at twice the event threshold; a hotspot put out is deleted;
-- UAVs (`uavs`, id = UAV id): coloured by state (table below); failed ones black or purple, and a
+- UAVs (`uavs`, id = UAV id): coloured by status (STATUS_COLOURS); failed ones black or purple, and a
   UAV whose link to its base is cut magenta whatever it does;
 - lines (`targets`): each UAV flying to or dropping on a hotspot, to that hotspot (the world state
   carries the macro-action's target, not the base's task).
@@ -67,7 +67,6 @@ class MarkerScene:
         m.header.frame_id = FRAME
         m.header.stamp = stamp
         m.pose.orientation.w = 1.0
-        m.frame_locked = False
         return m
 
     def array(self, world: WorldState) -> MarkerArray:
