@@ -51,6 +51,7 @@ class OptimizerConfig:
     name: str
     decision_steps: int
     solver_solutions: int
+    solver_branches: int
     max_visits_per_hotspot: int
     skip_penalty_j_per_priority: float
     plan_horizon_min: float
@@ -85,13 +86,26 @@ class Start:
 
 
 def route_starts(inst: PC.PlanInstance) -> list[Start]:
+    """Every UAV's start. One that can afford no hotspot still needing drops starts at its base,
+    refuelled (landing refuels at once), when it could be there: the executor sends it home first,
+    as it does any UAV whose task is beyond its fuel, and a route from where it is would be empty
+    and leave it holding there with the fuel it has."""
+    need = required_drops(inst)
+    fpk, reserve = inst.prm[PC.M_FUEL_PER_KM], inst.prm[PC.M_RESERVE]
     out = []
     for i in range(len(inst.uav_ready)):
         if inst.uav_commit[i] >= 0:  # it drops first, then starts empty from the hotspot
-            out.append(Start(int(inst.uav_point[i]), int(inst.uav_ready[i]) + 1, float(inst.uav_fuel[i]), False))
+            s = Start(int(inst.uav_point[i]), int(inst.uav_ready[i]) + 1, float(inst.uav_fuel[i]), False)
         else:
-            out.append(Start(int(inst.uav_point[i]), int(inst.uav_ready[i]), float(inst.uav_fuel[i]),
-                             bool(inst.uav_water[i] > 0)))
+            s = Start(int(inst.uav_point[i]), int(inst.uav_ready[i]), float(inst.uav_fuel[i]),
+                      bool(inst.uav_water[i] > 0))
+        home = int(inst.uav_home[i])
+        if s.point != home and need.any():
+            cheapest = min(leg(inst, s.point, k, s.loaded)[0] + inst.dist[inst.hot_point[k], home]
+                           for k in np.flatnonzero(need))
+            if fpk * cheapest > s.fuel - reserve:
+                s = Start(home, s.step + int(inst.steps[s.point, home]), float(inst.prm[PC.M_FUEL_CAP]), s.loaded)
+        out.append(s)
     return out
 
 
@@ -137,14 +151,19 @@ class _RollingPolicy(PC.ReplanningPolicy):
 class RoutingPolicy(_RollingPolicy):
     """The OR-Tools rolling-horizon routing plan (module docstring)."""
 
+    def __init__(self, cfg: OptimizerConfig):
+        super().__init__(cfg)
+        self.search_branches: list[int] = []  # per solve, beside decision_times (bench/bench_variants.py)
+
     def plan(self, inst: PC.PlanInstance) -> list[list[int]]:
-        routes, _, _ = solve_routing(inst, self.cfg)
+        routes, _, _, branches = solve_routing(inst, self.cfg)
+        self.search_branches.append(branches)
         return [[int(inst.hot_ids[k]) for k in r] for r in routes]
 
 
 def solve_routing(inst: PC.PlanInstance, cfg: OptimizerConfig):
-    """Routes (per UAV, hotspot model indices in order), the solver's objective (micro-J) and the
-    planned step of every drop (per UAV, in route order)."""
+    """Routes (per UAV, hotspot model indices in order), the solver's objective (micro-J), the
+    planned step of every drop (per UAV, in route order) and the search branches the solve took."""
     from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
     prm = inst.prm
@@ -152,12 +171,18 @@ def solve_routing(inst: PC.PlanInstance, cfg: OptimizerConfig):
     vehicles = [i for i in range(n_uav) if inst.uav_ok[i]]
     starts = route_starts(inst)
     need = np.minimum(required_drops(inst), cfg.max_visits_per_hotspot)
+    fpk, reserve = prm[PC.M_FUEL_PER_KM], prm[PC.M_RESERVE]
+    for k in np.flatnonzero(need):  # a drop no UAV can afford is skipped anyway: leave it out of the model
+        if not any(fpk * (leg(inst, starts[i].point, k, starts[i].loaded)[0]
+                          + inst.dist[inst.hot_point[k], inst.uav_home[i]]) <= starts[i].fuel - reserve
+                   for i in vehicles):
+            need[k] = 0
     visit_hot = np.repeat(np.arange(len(need)), need)  # one visit per required drop
     n_v, n_d = len(vehicles), len(visit_hot)
     routes = [[] for _ in range(n_uav)]
     drop_steps = [[] for _ in range(n_uav)]
     if n_v == 0 or n_d == 0:
-        return routes, 0, drop_steps
+        return routes, 0, drop_steps, 0
     homes = sorted({int(inst.uav_home[i]) for i in vehicles})
     # nodes: one start per vehicle, one end per base, then the visits
     n_nodes = n_v + len(homes) + n_d
@@ -220,9 +245,14 @@ def solve_routing(inst: PC.PlanInstance, cfg: OptimizerConfig):
     params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
     params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
     params.solution_limit = cfg.solver_solutions
+    # guided local search stops at its solution limit only if it keeps finding solutions; where the
+    # model admits few (every visit but one unaffordable, say) it searches on for ever. A limit on
+    # search branches bounds it and, unlike a time limit, gives the same plan on every machine.
+    routing.AddSearchMonitor(routing.solver().BranchesLimit(cfg.solver_branches))
     solution = routing.SolveWithParameters(params)
+    branches = routing.solver().Branches()
     if solution is None:
-        return routes, None, drop_steps
+        return routes, None, drop_steps, branches
     for v, i in enumerate(vehicles):
         index = routing.Start(v)
         while not routing.IsEnd(index):
@@ -231,7 +261,7 @@ def solve_routing(inst: PC.PlanInstance, cfg: OptimizerConfig):
                 routes[i].append(int(visit_hot[node - visit0]))
                 drop_steps[i].append(solution.Value(clock.CumulVar(index)))
             index = solution.Value(routing.NextVar(index))
-    return routes, solution.ObjectiveValue(), drop_steps
+    return routes, solution.ObjectiveValue(), drop_steps, branches
 
 
 class AssignmentPolicy(_RollingPolicy):

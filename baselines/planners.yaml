@@ -22,6 +22,7 @@ ga_reduced:
 optimizer:
   decision_steps: 6                 # ours: re-solved every minute, like the paper's baselines
   solver_solutions: 100             # ours: OR-Tools solutions per solve (a fixed budget, so deterministic)
+  solver_branches: 100000           # ours: search branches per solve, a backstop where few solutions exist: 15x the most a solve took on calibration seeds (docs/assumptions.md)
   max_visits_per_hotspot: 3         # ours: the plan is re-solved every minute; later drops on a hotspot are planned then
   skip_penalty_j_per_priority: 100  # ours: J a skipped drop costs per priority point (1..10), on top of serving it at the horizon
   plan_horizon_min: 120             # ours: as the GA's

@@ -12,8 +12,8 @@ the hierarchy's levels decide every 1, 2 and 6 steps, so its interval is taken a
 per-step time is all levels' decisions (docs/assumptions.md, 'Latency'). A*+Greedy does all its
 grid work inside its timed decisions (indexing the episode's raster, every A* search), so nothing is
 left out of its figure.
-Each method first runs one untimed episode (seed 1000000), so numba's loading of compiled code is
-not counted. Wall-clock times on a shared machine: compare rows measured in the same run.
+Each method first runs one untimed episode (seed 1000000) of the suite, so numba's loading of
+compiled code is not counted (the optimiser: one scale-small episode per process, `WARM_ONCE`). Wall-clock times on a shared machine: compare rows measured in the same run.
 """
 
 from __future__ import annotations
@@ -40,10 +40,21 @@ GOAL_SHARE = {"astar_greedy": 0.5, "ga": 1.0}  # issue 4: A*+Greedy <= half the 
 METHODS = ("greedy", "astar_greedy", "scripted", "ga", "optimizer")
 
 
+# The optimiser keeps nothing between solves (OR-Tools builds each model afresh): its warm-up only
+# loads numba's kernels, which are the process's, so it warms up once, on scale-small, and not
+# with a whole episode per suite (one on scale-large takes many minutes of solves).
+WARM_ONCE = {"optimizer"}
+_warmed: set[str] = set()
+
+
 def measure(method_name: str, suite: str, seeds: list[int]) -> dict:
     sc = load_scenario(suite)
     m = make_method(method_name, sc)
-    m.run(1_000_000)  # warm-up: load the compiled kernels
+    if method_name not in WARM_ONCE:
+        m.run(1_000_000)  # warm-up: load the compiled kernels and the method's per-scale buffers
+    elif method_name not in _warmed:
+        make_method(method_name, load_scenario("scale-small")).run(1_000_000)
+        _warmed.add(method_name)
     holder = m.policy if hasattr(m, "policy") else m.method
     holder.decision_times.clear()
     holder.replan_times.clear()

@@ -10,7 +10,8 @@ Variants: `vrp` (RoutingPolicy, planners.yaml's budget), `vrp_10x` (10x `solver_
 (AssignmentPolicy), `ga` (planners.yaml), `ga_warm` (the GA with `warm_start`: last minute's plan
 seeds the population). Prints per variant the mean J with a bootstrap 95 % interval, the median J,
 timeouts, and the mean and max wall time of one decision (one core per worker; shared machines
-are noisy), and each variant's paired J difference to --against. Choices are made on calibration
+are noisy), for the routing variants the search branches per solve and how many solves the branch
+limit (`solver_branches`) stopped, and each variant's paired J difference to --against. Choices are made on calibration
 seeds (20000+); checks such as the 10x budget are reported on evaluation seeds.
 """
 
@@ -52,9 +53,14 @@ def run_one(task):
     policy = make(variant)
     m = run_episode(load_scenario(suite), seed, policy).metrics
     d = np.array(policy.decision_times) * 1000
-    return {"variant": variant, "seed": seed, "J": m["J"], "mission_time_min": m["mission_time_min"],
-            "timed_out": m["timed_out"], "refused": m["refused_commands"], "decision_ms_mean": float(d.mean()),
-            "decision_ms_max": float(d.max())}
+    row = {"variant": variant, "seed": seed, "J": m["J"], "mission_time_min": m["mission_time_min"],
+           "timed_out": m["timed_out"], "refused": m["refused_commands"], "decision_ms_mean": float(d.mean()),
+           "decision_ms_max": float(d.max())}
+    if isinstance(policy, RoutingPolicy):  # the routing search's effort per solve, and the solves its limit stopped
+        b = np.array(policy.search_branches or [0])
+        row.update(branches_median=float(np.median(b)), branches_max=int(b.max()),
+                   solves=len(policy.search_branches), at_branch_limit=int((b > policy.cfg.solver_branches).sum()))
+    return row
 
 
 def bootstrap_mean(x, n=2000, seed=0):
@@ -93,6 +99,14 @@ def main():
         lines.append(f"| {v} | {j.mean():.2f} [{lo:.2f}, {hi:.2f}] | {np.median(j):.2f} | "
                      f"{sum(r['timed_out'] for r in rs)}/{len(rs)} | {sum(r['refused'] for r in rs)} | "
                      f"{np.mean([r['decision_ms_mean'] for r in rs]):.1f} / {max(r['decision_ms_max'] for r in rs):.0f} |")
+    routed = [r for r in rows if "branches_max" in r]
+    if routed:
+        lines += ["", "| variant | solves | search branches per solve, median of episodes' medians / max | solves stopped by the branch limit |",
+                  "|---|---|---|---|"]
+        for v in dict.fromkeys(r["variant"] for r in routed):
+            rs = [r for r in routed if r["variant"] == v]
+            lines.append(f"| {v} | {sum(r['solves'] for r in rs)} | {np.median([r['branches_median'] for r in rs]):.0f} / "
+                         f"{max(r['branches_max'] for r in rs)} | {sum(r['at_branch_limit'] for r in rs)} |")
     if args.against in variants:
         base = {r["seed"]: r["J"] for r in rows if r["variant"] == args.against}
         for v in variants:

@@ -32,7 +32,7 @@ def test_routing_plan_is_feasible(suite, seed, steps):
     cfg = load_optimizer_config("optimizer_vrp")
     sim = _state_at(suite, seed, steps, RoutingPolicy(cfg))
     inst = PC.plan_instance(sim, 0, cfg.plan_horizon_min)
-    routes, objective, drop_steps = solve_routing(inst, cfg)
+    routes, objective, drop_steps, _ = solve_routing(inst, cfg)
     assert objective is not None
     starts = route_starts(inst)
     need = np.minimum(required_drops(inst), cfg.max_visits_per_hotspot)
@@ -116,3 +116,42 @@ def test_routing_batch_equals_single_runs():
         alone = C.FireFightSim(sc, 1, "planned")
         alone.reset([seed])
         assert trail(alone, RoutingPolicy(cfg), 0, 36) == both[b]
+
+
+def _short_of_fuel(inst: PC.PlanInstance) -> PC.PlanInstance:
+    """The instance with every UAV hovering over hotspot 0 with fuel for 20 km above the reserve:
+    no sortie from there is affordable."""
+    n = len(inst.uav_ready)
+    fuel = inst.prm[PC.M_RESERVE] + 20 * inst.prm[PC.M_FUEL_PER_KM]
+    return inst._replace(uav_point=np.full(n, inst.hot_point[0]), uav_fuel=np.full(n, fuel),
+                   uav_water=np.zeros(n), uav_commit=np.full(n, -1), uav_ready=np.zeros(n, np.int64))
+
+
+def test_a_uav_short_of_fuel_for_every_drop_is_routed_from_its_base_refuelled():
+    """Static seed 35 under the optimiser once left every UAV holding where it was, its fuel too
+    low for any drop and a route from there empty, while the solver searched for ever for a second
+    solution. Such a UAV starts its route at its base with a full tank, after flying home."""
+    cfg = load_optimizer_config("optimizer_vrp")
+    sim = _state_at("static", 0, 0, RoutingPolicy(cfg))
+    inst = _short_of_fuel(PC.plan_instance(sim, 0, cfg.plan_horizon_min))
+    starts = route_starts(inst)
+    for i, s in enumerate(starts):
+        assert s.point == inst.uav_home[i] and s.fuel == inst.prm[PC.M_FUEL_CAP]
+        assert s.step == inst.steps[inst.hot_point[0], inst.uav_home[i]]
+    routes, objective, _, branches = solve_routing(inst, cfg)
+    assert objective is not None and branches <= cfg.solver_branches
+    assert sum(map(len, routes)) == np.minimum(required_drops(inst), cfg.max_visits_per_hotspot).sum()
+
+
+def test_the_branch_limit_stops_a_search_and_keeps_its_best_plan():
+    """solver_branches bounds the search in a count of branches, not seconds: the same plan on any
+    machine, and a feasible one."""
+    from dataclasses import replace
+    cfg = load_optimizer_config("optimizer_vrp")
+    sim = _state_at("static", 3, 40, RoutingPolicy(cfg))
+    inst = PC.plan_instance(sim, 0, cfg.plan_horizon_min)
+    tight = replace(cfg, solver_branches=50)
+    a, b = solve_routing(inst, tight), solve_routing(inst, tight)
+    assert a[3] == tight.solver_branches + 1  # stopped by the limit
+    assert a[:3] == b[:3] and a[1] is not None
+    assert a[1] >= solve_routing(inst, cfg)[1]  # the full budget's plan is no worse
