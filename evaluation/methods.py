@@ -102,6 +102,16 @@ def _torchscript(scenario, folder, greedy):
         raise BadMethodValue(f"{'hmappo' if greedy else 'hmappo_sample'}={folder}: {e}") from None
 
 
+def _flat_mappo(scenario, folder):
+    from hierarchy.config import load_levels
+    from hierarchy.flat_env import FlatTorchScriptPolicy
+    from training.policy_folder import PolicyFolderError
+    try:
+        return SimPolicyMethod(scenario, FlatTorchScriptPolicy(folder, load_levels(), scenario))
+    except PolicyFolderError as e:
+        raise BadMethodValue(f"flat_mappo={folder}: {e}") from None
+
+
 def _hmappo(scenario, folder):
     return _torchscript(scenario, folder, True)
 
@@ -145,6 +155,9 @@ METHODS: dict[str, Method] = {
                                                 "on one torch thread, as the nodes run them"),
     "hmappo_sample": Method(_hmappo_sample, value="DIR", help="as hmappo=DIR, each agent sampling its masked heads "
                                                               "with its own seeded generator"),
+    "flat_mappo": Method(_flat_mappo, value="DIR", help="Flat MAPPO (ablation A2): the UAVs alone with the exported "
+                                                        "TorchScript policies of a flat policy folder, argmax, each "
+                                                        "at batch 1 on one torch thread"),
 }
 
 

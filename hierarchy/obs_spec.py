@@ -49,11 +49,17 @@ def level_specs(levels: Levels, suite: str) -> dict:
                                    "home_distance")),
           seg("source", "entity", c.ua_sources, ("dx", "dy", "quality", "is_target")),
           seg("neighbour", "entity", c.ua_neighbours, ("dx", "dy", STATUS))]
+    # Flat MAPPO's UAV (hierarchy/flat_env.py): the UA's features, its "task" its current target,
+    # then the global hotspot and source slots; one Discrete head (the two heads joined, exact mask)
+    flat = ua + [seg("hotspot", "entity", c.flat_hotspots, ("dx", "dy", "intensity/I_norm", "priority/10")),
+                 seg("global_source", "entity", c.flat_sources, ("dx", "dy", "quality"))]
     heads = {"cca": [[f"base_for_slot_{k}", c.bases] for k in range(c.hotspots)],
              "ba": [["uav", c.ba_uavs], ["hotspot", c.ba_hotspots]],
-             "ua": [["macro", 5], ["source", c.ua_source_head]]}
+             "ua": [["macro", 5], ["source", c.ua_source_head]],
+             "flat": [["action", c.ua_source_head + 1 + c.flat_hotspot_head + 2]]}
     out = {}
-    for level, segments, obs in (("cca", cca, c.cca_obs), ("ba", ba, c.ba_obs), ("ua", ua, c.ua_obs)):
+    for level, segments, obs in (("cca", cca, c.cca_obs), ("ba", ba, c.ba_obs), ("ua", ua, c.ua_obs),
+                                 ("flat", flat, c.flat_obs)):
         width = sum(s["slots"] * len(s["fields"]) for s in segments)
         assert width == obs, (level, width, obs)  # the layout above is the builders' (docs/spaces.md)
         out[level] = {"obs": obs, "segments": segments, "heads": heads[level],

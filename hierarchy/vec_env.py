@@ -79,6 +79,8 @@ class EpisodeEnd:
 
 
 class HierarchyVecEnv:
+    agent_levels = LEVELS  # the levels the trainer drives, in decision order
+
     def __init__(self, scenario: Scenario, num_envs: int, levels: Levels | None = None, seed=None,
                  flight_mode: str = "planned"):
         self.scenario = sc = scenario
@@ -330,6 +332,10 @@ class HierarchyVecEnv:
         self._begin_step()
 
     # ------------------------------------------------------------------ critic
+    @property
+    def critic_size(self) -> int:
+        return self.caps.critic
+
     def critic_input(self, b: int) -> np.ndarray:
         """Environment b's critic input now (hierarchy/centralised.py)."""
         ba = [None if a[0] < 0 else tuple(a) for a in self.ba_last[b]]

@@ -309,3 +309,36 @@ def test_a_drop_on_a_hotspot_already_put_out_this_step_earns_nothing(tmp_path):
     airborne = -(cfg.time_per_s * sc.time.dt_s) * cfg.scale
     assert rewards["uav_0"] == pytest.approx(cfg.drop * cfg.scale + airborne)
     assert rewards["uav_1"] == pytest.approx(airborne)
+
+
+def test_the_batched_path_plays_each_environment_as_the_pettingzoo_view():
+    """FlatVecEnv (the trainer's) with two environments equals two FlatUavEnv episodes on the same
+    seeds and the same masked random actions: observations, masks and rewards at every step."""
+    from hierarchy.flat_env import FlatVecEnv
+    from sim_node.scenario import load_scenario
+
+    sc = load_scenario("scale-small")
+    seeds = (3, 4)
+    venv = FlatVecEnv(sc, 2, seed=0)
+    venv.reset(list(seeds))
+    views = [FlatUavEnv(scenario=sc) for _ in seeds]
+    obs = [v.reset(seed=s)[0] for v, s in zip(views, seeds)]
+    rng = np.random.default_rng(0)
+    n = sc.n_uavs
+    for step in range(120):
+        rows = venv.observe("flat")
+        actions = np.full((len(rows.env), 1), -1, np.int64)
+        want = []
+        for b, view in enumerate(views):
+            acts = {}
+            for i, agent in enumerate(view.possible_agents):
+                r = b * n + i
+                assert np.array_equal(rows.obs[r], obs[b][agent]["observation"]), (step, b, i)
+                assert np.array_equal(rows.mask[r], obs[b][agent]["action_mask"].astype(bool)), (step, b, i)
+                if rows.mask[r].any():
+                    acts[agent] = actions[r, 0] = rng.choice(np.flatnonzero(rows.mask[r]))
+            obs[b], rewards, *_ = view.step(acts)
+            want.append([rewards[a] for a in view.possible_agents])
+        venv.act("flat", actions)
+        assert venv.rewards["flat"].tolist() == want, step
+    assert not venv.finished and (venv.t == 120).all()

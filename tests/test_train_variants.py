@@ -52,3 +52,29 @@ def test_a_variant_trains_and_exports_on_the_same_code_path(name, tmp_path):
         assert not torch.equal(new[k], old[k])
     meta = export_run(tmp_path / "run", tmp_path / "policy", check_steps=40)
     assert meta["export_check"]["max_prob_diff"] < 1e-5
+
+
+def test_flat_mappo_trains_exports_and_runs_as_flat_mappo_dir(tmp_path):
+    """Ablation A2 on the trainer's code path: ten UAV agents with the 84 features and the Discrete(13)
+    head, one shared critic on the global state and last actions (+ the id); exported to a flat
+    policy folder that `flat_mappo=DIR` runs through the simulator like any method."""
+    from evaluation.methods import make_method
+    from hierarchy.flat_env import flat_critic_size
+
+    cfg = tiny("flat_mappo")
+    levels, sc = levels_for(cfg), scenario_for(cfg)
+    models = build_models(cfg, levels, sc)
+    assert list(models) == ["flat"]
+    flat = models["flat"]
+    caps = levels.capacities_for(sc.name)
+    assert flat.n_agents == sc.n_uavs == 10 and len(flat.actors) == 10 and len(flat.critics) == 1
+    assert flat.heads.sizes == [13] and caps.flat_obs == 84
+    assert flat.critic_size == flat_critic_size(caps) + sc.n_uavs  # global 165 + 10 x 13 last actions + the id
+    result = train(cfg, tmp_path / "run", quiet=True, export=False)
+    assert result["last"]["flat_samples"] > 0
+    meta = export_run(tmp_path / "run", tmp_path / "policy", check_steps=40)
+    assert list(meta["levels"]) == ["flat"] and meta["export_check"]["max_prob_diff"] < 1e-5
+    assert meta["config"]["hierarchy"] == "flat_mappo"
+    a = make_method(f"flat_mappo={tmp_path / 'policy'}", sc).run(3).metrics
+    b = make_method(f"flat_mappo={tmp_path / 'policy'}", sc).run(3).metrics
+    assert a["trajectory_sha256"] == b["trajectory_sha256"] and a["method"] == "flat_mappo"

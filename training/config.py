@@ -48,7 +48,7 @@ class TrainConfig(_S):
     suite: str = "static"                   # issue 10: the benchmark policy trains on static
     scenario_file: str = ""                 # a user scenario YAML instead of `suite` (tests: short episodes)
     seed: int = 0
-    hierarchy: str = "hmappo"               # "hmappo" (three levels); Flat MAPPO is not built yet
+    hierarchy: str = "hmappo"               # "hmappo" (three levels) or "flat_mappo" (ablation A2: UAV agents only)
     num_envs: int = 16                      # assumption: environments per process
     rollout_steps: int = 200                # paper §5.2: rollouts of 200 steps
     total_updates: int = 100
@@ -84,7 +84,7 @@ class TrainConfigError(ValueError):
     pass
 
 
-CHOICES = {"hierarchy": ("hmappo",), "old_policy": ("hard", "soft"), "actors": ("per_agent", "shared", "shared_id"),
+CHOICES = {"hierarchy": ("hmappo", "flat_mappo"), "old_policy": ("hard", "soft"), "actors": ("per_agent", "shared", "shared_id"),
            "critics": ("shared", "per_agent")}
 POSITIVE = ("num_envs", "rollout_steps", "total_updates", "seq_len", "epochs", "num_minibatches", "torch_threads",
             "checkpoint_every")
@@ -93,7 +93,8 @@ POSITIVE = ("num_envs", "rollout_steps", "total_updates", "seq_len", "epochs", "
 def _merge(base: dict, over: dict) -> dict:
     out = dict(base)
     for k, v in over.items():
-        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+        # a mapping overrides key by key; an empty one clears the field (flat_mappo.yaml's reward_clip)
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and v and isinstance(out.get(k), dict) else v
     return out
 
 
@@ -131,14 +132,21 @@ def from_dict(raw: dict, where: str = "config") -> TrainConfig:
     for core, field in ((cfg.actor.core, "actor.core"), (cfg.critic.core, "critic.core")):
         if core not in ("lstm", "mlp"):
             raise TrainConfigError(f"{where}: field `{field}` is {core!r}, expected 'lstm' or 'mlp'")
+    known = policy_levels(cfg)
     for lv in (*cfg.trained_levels, *cfg.reward_clip):
-        if lv not in ("cca", "ba", "ua"):
-            raise TrainConfigError(f"{where}: level {lv!r} in `trained_levels`/`reward_clip` is not cca, ba or ua")
+        if lv not in known:
+            raise TrainConfigError(f"{where}: level {lv!r} in `trained_levels`/`reward_clip` is not one of "
+                                   f"{cfg.hierarchy}'s levels {known}")
     lo, hi = cfg.validation.seeds
     if lo < 10000 or hi < lo or hi >= 10**9:
         raise TrainConfigError(f"{where}: field `validation.seeds` must be validation seeds 10000 <= first <= last "
                                f"< 10^9, got {list(cfg.validation.seeds)} (never the evaluation seeds 0..N-1)")
     return cfg
+
+
+def policy_levels(cfg: TrainConfig) -> tuple[str, ...]:
+    """The levels a config's policy has: the hierarchy's three, or Flat MAPPO's one."""
+    return ("flat",) if cfg.hierarchy == "flat_mappo" else ("cca", "ba", "ua")
 
 
 def to_dict(cfg: TrainConfig) -> dict:

@@ -106,8 +106,7 @@ def export_run(run_dir, out, check_steps: int = 1000, tolerance: float = 1e-4) -
     out.mkdir(parents=True, exist_ok=True)
     specs = level_specs(levels, scenario.name)
     meta_levels, modules = {}, {}
-    for level in LEVELS:
-        m = models[level]
+    for level, m in models.items():
         if m.per_agent_actors or m.actors[0].agent_embedding is not None:
             names = [f"{level}_{k}.pt" for k in range(m.n_agents)]
             for k, name in enumerate(names):
@@ -140,7 +139,7 @@ def export_run(run_dir, out, check_steps: int = 1000, tolerance: float = 1e-4) -
         "capacities": {k: getattr(caps, k) for k in caps.__struct_fields__},
         "obs_spec": obs_spec(levels, scenario.name),
         "levels": meta_levels,
-        "network": {"actor": models["ua"].actors[0].config,
+        "network": {"actor": next(iter(models.values())).actors[0].config,
                     "form": "TorchScript StepActor: encoder, LSTMCells (or MLP), FC, masked heads"},
         "config": {"kind": "trained", **to_dict(cfg), "update": ck["update"], "torch": torch.__version__},
         "commit": (run_dir / "commit.txt").read_text().strip() if (run_dir / "commit.txt").exists() else _commit(),
@@ -160,18 +159,18 @@ def check_export(models, modules, cfg, levels, scenario, steps: int) -> dict:
     module (batch 1, its own carried state) with the eager training form (batched, carried state)."""
     import numpy as np
 
-    from hierarchy.vec_env import HierarchyVecEnv
+    from training.train import make_venv
 
     n_env = 4
     lo = cfg.validation.seeds[0]
-    venv = HierarchyVecEnv(scenario, n_env, levels, seed=0)
+    venv = make_venv(cfg, levels, scenario, n_env, 0)
     venv.reset(list(range(lo, lo + n_env)))
     eager = {lv: [torch.zeros(n_env, n, *models[lv].actor_state(1)[0].shape[1:]) for _ in range(2)]
              for lv, n in venv.n_agents.items()}
     script = {(lv, b, a): None for lv, n in venv.n_agents.items() for b in range(n_env) for a in range(n)}
-    worst, compared = 0.0, {lv: 0 for lv in LEVELS}
+    worst, compared = 0.0, {lv: 0 for lv in venv.agent_levels}
     for _ in range(max(1, steps // n_env)):
-        for lv in LEVELS:
+        for lv in venv.agent_levels:
             m, rows = models[lv], venv.observe(lv)
             actions = np.full((len(rows.env), m.heads.count), -1, np.int64)
             live = np.flatnonzero(~rows.null)
@@ -196,7 +195,7 @@ def check_export(models, modules, cfg, levels, scenario, steps: int) -> dict:
                 actions[live] = act.numpy()
             venv.act(lv, actions)
         for end in venv.finished:
-            for lv in LEVELS:
+            for lv in venv.agent_levels:
                 eager[lv][0][end.env] = eager[lv][1][end.env] = 0.0
                 for a in range(venv.n_agents[lv]):
                     script[(lv, end.env, a)] = None

@@ -4,11 +4,12 @@
         policy.json        format, obs_spec_hash, capacities, per level: actors, files, heads, state
         cca.pt  ba.pt  ua.pt            shared actors: one file per level
         ba_0.pt ba_1.pt ...             or independent actors: one file per agent
+        flat.pt  or  flat_0.pt ...      a Flat MAPPO folder (training/configs/flat_mappo.yaml): one level
 
 `policy.json`:
 
     {"format": "firefight-policy/1",
-     "obs_spec_hash": "3aa4878841745c0f",          # hierarchy/obs_spec.py, of the build that exported it
+     "obs_spec_hash": "dbb58b94ef76ce56",          # hierarchy/obs_spec.py, of the build that exported it
      "suite": "static",                            # whose capacities
      "capacities": {...}, "obs_spec": {...},
      "levels": {"ua": {"actors": "shared", "file": "ua.pt",          # or "per_agent", "files": [...]
@@ -114,8 +115,9 @@ def read_metadata(path) -> dict:
     return meta
 
 
-def load_policy_folder(path, levels, suite: str) -> PolicyFolder:
-    """Read and check a policy folder for `suite`'s observation spec; every file it names must exist."""
+def load_policy_folder(path, levels, suite: str, required: tuple = LEVELS) -> PolicyFolder:
+    """Read and check a policy folder for `suite`'s observation spec and the `required` levels (the
+    hierarchy's; Flat MAPPO's is `("flat",)`); every file it names must exist."""
     path = Path(path)
     meta = read_metadata(path)
     want = obs_spec_hash(levels, suite)
@@ -125,10 +127,11 @@ def load_policy_folder(path, levels, suite: str) -> PolicyFolder:
             f"{path}: policy exported for observation spec obs_spec_hash {got}, this build's observation spec "
             f"for suite {suite!r} is obs_spec_hash {want}; re-export the policy, or run the build it was "
             f"trained with")
-    for level in LEVELS:
+    for level in required:
         entry = meta.get("levels", {}).get(level)
         if entry is None:
-            raise PolicyFolderError(f"{path / METADATA}: field `levels.{level}` is missing")
+            have = sorted(meta.get("levels", {}))
+            raise PolicyFolderError(f"{path / METADATA}: field `levels.{level}` is missing (the folder has {have})")
         if entry.get("actors") not in ("shared", "per_agent"):
             raise PolicyFolderError(f"{path / METADATA}: field `levels.{level}.actors` is {entry.get('actors')!r}, "
                                     f"expected 'shared' or 'per_agent'")

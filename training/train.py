@@ -49,8 +49,9 @@ import torch
 import yaml
 
 from hierarchy.config import load_levels
+from hierarchy.flat_env import FlatVecEnv, flat_critic_size
 from hierarchy.obs_spec import level_specs
-from hierarchy.vec_env import LEVELS, HierarchyVecEnv
+from hierarchy.vec_env import HierarchyVecEnv
 from sim_node.scenario import load_scenario
 from training.config import TrainConfig, load_config, to_dict
 from training.networks import Actor, Critic
@@ -160,10 +161,19 @@ def scenario_for(cfg: TrainConfig):
 
 
 def build_models(cfg: TrainConfig, levels, scenario) -> dict:
+    """Per level (CCA, BA, UA; or Flat MAPPO's one, "flat"), its actors, critics and optimisers."""
     specs = level_specs(levels, scenario.name)
     caps = levels.capacities_for(scenario.name)
+    if cfg.hierarchy == "flat_mappo":  # ablation A2: ten UAV agents, one shared critic
+        return {"flat": LevelModels("flat", specs["flat"], scenario.n_uavs, flat_critic_size(caps), cfg)}
     n_agents = {"cca": 1, "ba": scenario.n_bases, "ua": scenario.n_uavs}
-    return {lv: LevelModels(lv, specs[lv], n_agents[lv], caps.critic, cfg) for lv in LEVELS}
+    return {lv: LevelModels(lv, specs[lv], n_agents[lv], caps.critic, cfg) for lv in HierarchyVecEnv.agent_levels}
+
+
+def make_venv(cfg: TrainConfig, levels, scenario, num_envs: int, seed):
+    """The batched environments the config's policy plays: the hierarchy's, or Flat MAPPO's."""
+    kind = FlatVecEnv if cfg.hierarchy == "flat_mappo" else HierarchyVecEnv
+    return kind(scenario, num_envs, levels, seed=seed)
 
 
 # ====================================================================================== collection
@@ -174,7 +184,7 @@ class Collector:
 
     def __init__(self, cfg: TrainConfig, levels, scenario, models: dict):
         self.cfg = cfg
-        self.venv = HierarchyVecEnv(scenario, cfg.num_envs, levels, seed=np.random.SeedSequence([cfg.seed, 1]))
+        self.venv = make_venv(cfg, levels, scenario, cfg.num_envs, np.random.SeedSequence([cfg.seed, 1]))
         self.venv.reset()
         B = cfg.num_envs
         self.n_agents = dict(self.venv.n_agents)
@@ -183,7 +193,7 @@ class Collector:
         self.critic_h = {lv: torch.zeros(B, n, *models[lv].critic_state(1)[0].shape[1:]) for lv, n in self.n_agents.items()}
         self.critic_c = {lv: torch.zeros_like(h) for lv, h in self.critic_h.items()}
         self.generator = torch.Generator().manual_seed(cfg.seed)
-        self.episode_return = {lv: np.zeros(B) for lv in LEVELS}  # level reward, mean over its agents
+        self.episode_return = {lv: np.zeros(B) for lv in self.venv.agent_levels}  # level reward, mean over its agents
         self.env_steps = 0
 
     def collect(self, models: dict) -> tuple[dict, np.ndarray, dict]:
@@ -191,18 +201,18 @@ class Collector:
         (steps * B, C) and episode statistics."""
         cfg, venv, B = self.cfg, self.venv, self.cfg.num_envs
         T = cfg.rollout_steps
-        table = np.zeros((T, B, venv.caps.critic), np.float32)
+        table = np.zeros((T, B, venv.critic_size), np.float32)
         buf = {lv: _Buffer(T * B * n, models[lv], self.actor_h[lv].shape[2:], self.critic_h[lv].shape[2:])
                for lv, n in self.n_agents.items()}
         pending = {lv: np.full((B, n), -1, np.int64) for lv, n in self.n_agents.items()}
         since = {lv: np.zeros((B, n), np.int64) for lv, n in self.n_agents.items()}
-        stats = {"episodes": 0, "J": [], "return": {lv: [] for lv in LEVELS}, "terminated": 0}
+        stats = {"episodes": 0, "J": [], "return": {lv: [] for lv in venv.agent_levels}, "terminated": 0}
         for step in range(T):
             critic_in = torch.from_numpy(venv.critic_inputs().astype(np.float32))  # once per step, all levels
             table[step] = critic_in.numpy()
             with torch.no_grad():
-                projected = {lv: models[lv].project(critic_in) for lv in LEVELS}
-            for lv in LEVELS:
+                projected = {lv: models[lv].project(critic_in) for lv in venv.agent_levels}
+            for lv in venv.agent_levels:
                 m, rows = models[lv], venv.observe(lv)
                 actions = np.full((len(rows.env), m.heads.count), -1, np.int64)
                 live = np.flatnonzero(~rows.null)
@@ -233,15 +243,15 @@ class Collector:
                     self.actor_h[lv][et, at], self.actor_c[lv][et, at] = h1, c1
                     self.critic_h[lv][et, at], self.critic_c[lv][et, at] = ch1, cc1
                     actions[live] = act.numpy()
-                venv.act(lv, actions)  # the UA level's act steps the simulator
+                venv.act(lv, actions)  # the last level's act (UA, or flat) steps the simulator
             self.env_steps += B
-            for lv in LEVELS:
+            for lv in venv.agent_levels:
                 self.episode_return[lv] += venv.rewards[lv].mean(axis=1)
             for end in venv.finished:
                 self._end_episode(end, models, buf, pending, stats)
         # the rollout's end: every open transition bootstrapped from the state reached (exact, see the docstring)
         critic_in = torch.from_numpy(venv.critic_inputs().astype(np.float32))
-        for lv in LEVELS:
+        for lv in venv.agent_levels:
             e, a = np.nonzero(pending[lv] >= 0)
             if e.size:
                 value = self._bootstrap(models[lv], lv, critic_in[e], e, a)
@@ -263,7 +273,7 @@ class Collector:
         stats["episodes"] += 1
         stats["terminated"] += int(end.terminated)
         stats["J"].append(end.metrics["J"])
-        for lv in LEVELS:
+        for lv in self.venv.agent_levels:
             stats["return"][lv].append(self.episode_return[lv][b])
             self.episode_return[lv][b] = 0.0
             agents = np.flatnonzero(pending[lv][b] >= 0)
@@ -433,7 +443,7 @@ def validate(models: dict, cfg: TrainConfig, levels, scenario, replace_random: t
     last bits aside). Levels in `replace_random` play uniformly over their masks instead."""
     lo, hi = cfg.validation.seeds
     seeds = list(range(lo, hi + 1))
-    venv = HierarchyVecEnv(scenario, len(seeds), levels, seed=0)
+    venv = make_venv(cfg, levels, scenario, len(seeds), 0)
     venv.reset(seeds)
     state = {lv: [torch.zeros(len(seeds), n, *models[lv].actor_state(1)[0].shape[1:]) for _ in range(2)]
              for lv, n in venv.n_agents.items()}
@@ -441,7 +451,7 @@ def validate(models: dict, cfg: TrainConfig, levels, scenario, replace_random: t
     limit = cfg.validation.max_steps or scenario.step_limit
     rng = torch.Generator().manual_seed(12345)
     for _ in range(limit):
-        for lv in LEVELS:
+        for lv in venv.agent_levels:
             m, rows = models[lv], venv.observe(lv)
             actions = np.full((len(rows.env), m.heads.count), -1, np.int64)
             live = np.flatnonzero(~rows.null)
@@ -462,7 +472,7 @@ def validate(models: dict, cfg: TrainConfig, levels, scenario, replace_random: t
         for end in venv.finished:
             if end.env not in results:
                 results[end.env] = end.metrics
-            for lv in LEVELS:
+            for lv in venv.agent_levels:
                 state[lv][0][end.env] = state[lv][1][end.env] = 0.0
         if len(results) == len(seeds):
             break
@@ -571,7 +581,7 @@ def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False, 
         row = {"update": update + 1, "env_steps": collector.env_steps, "episodes": stats["episodes"],
                "train_J_mean": float(np.mean(stats["J"])) if stats["J"] else float("nan"),
                "terminated_share": stats["terminated"] / stats["episodes"] if stats["episodes"] else float("nan")}
-        for lv in LEVELS:
+        for lv in models:
             row[f"{lv}_return"] = float(np.mean(stats["return"][lv])) if stats["return"][lv] else float("nan")
             seq = make_sequences(transitions[lv], cfg, models[lv], cfg.reward_clip.get(lv))
             if seq is None or lv not in cfg.trained_levels:
