@@ -68,8 +68,12 @@ def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_pa
     base_uavs = [4, 5, 6]
     others = [0, 1, 2, 3, 7, 8, 9]  # static: UAVs 0-3 at base 0, 4-6 at base 1, 7-9 at base 2
     trace = tmp_path / "graph.jsonl"
-    cfg = GraphConfig(suite="static", seed=0, domain_id=domain_id, lockstep_timeout_s=3.0, trace_file=str(trace),
-                      run_dir=str(tmp_path / "run"))
+    # static seed 35 runs to the step limit (a layout the fires outgrow): with 60 min (360 steps) the
+    # episode outlasts both restarts, however slowly a loaded machine starts the nodes again (on seed
+    # 0 it ended 168 steps in, once, before the restarted base had published)
+    user_scenario(tmp_path, time={"step_limit_min": 60})
+    cfg = GraphConfig(scenario_file=str(tmp_path / "scenario.yaml"), seed=35, domain_id=domain_id,
+                      lockstep_timeout_s=3.0, trace_file=str(trace), run_dir=str(tmp_path / "run"))
     graph = Graph(cfg)
     watch = Watcher(domain_id, [f"/firefight/uav_{i}/status" for i in range(10)])
     graph.start()
@@ -131,7 +135,7 @@ def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_pa
     # while base 1 was down its UAVs kept the tasks it had given them (the fallback), and the
     # restarted base took back those not over from their latched statuses (BaseAgent.restore,
     # tests/test_inbox.py); with its peers no longer waiting, the episode ran on meanwhile
-    i_safe = C.FireFightSim(load_scenario("static"), 1).params[C.P_I_SAFE]
+    i_safe = C.FireFightSim(load_scenario(path=tmp_path / "scenario.yaml"), 1).params[C.P_I_SAFE]
     old = {i: [m for s, m in _msgs(lines, "ba_task", uav=i, boot_id=boots[f"ba_{base}"][0])][-1] for i in base_uavs}
     held = 0
     for i in base_uavs:
