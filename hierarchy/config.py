@@ -84,6 +84,12 @@ class Capacities(_S):
         return 5 + max(self.ua_source_head, self.flat_hotspot_head)
 
     @property
+    def flat_actions(self) -> int:
+        """Flat MAPPO's Discrete action (hierarchy/flat_env.py): a goto_water per source slot, scoop,
+        a goto_hotspot per hotspot slot, drop, return."""
+        return self.ua_source_head + 1 + self.flat_hotspot_head + 2
+
+    @property
     def critic(self) -> int:
         """Global state (the CCA's view with full information) + the commands in force."""
         return self.cca_obs + self.cca_heads + self.bases * self.ba_heads + self.uavs * self.ua_heads

@@ -24,7 +24,7 @@ from pettingzoo import ParallelEnv
 
 from command_center_node import cca as CCA
 from hierarchy.config import Levels, check_fits, load_levels, training_seed
-from hierarchy.vec_env import EpisodeEnd, LevelRows
+from hierarchy.vec_env import EpisodeEnd, LevelRows, seed_streams
 from sim_node import core as C
 from sim_node.metrics import episode_metrics
 from sim_node.scenario import Scenario, load_scenario
@@ -64,7 +64,7 @@ class FlatUavEnv(ParallelEnv):
         self.agents: list[str] = []
         caps = self.caps
         self.n_src_head, self.n_hot_head = caps.ua_source_head, caps.flat_hotspot_head
-        self.n_actions = n_actions(caps)
+        self.n_actions = caps.flat_actions
         self._seeds = _seed_generator(seed)  # the stream of unseeded resets' layout seeds
         self.seed_: int | None = None
 
@@ -132,11 +132,6 @@ class FlatUavEnv(ParallelEnv):
 
 
 # ---------------------------------------------------------------------- shared by both views
-def n_actions(caps) -> int:
-    """Discrete actions: a goto_water per source slot, scoop, a goto_hotspot per hotspot slot, drop, return."""
-    return caps.ua_source_head + 1 + caps.flat_hotspot_head + 2
-
-
 def joint_action(caps, macro: int, second: int) -> int:
     ns, nh = caps.ua_source_head, caps.flat_hotspot_head
     offsets = (0, ns, ns + 1, ns + 1 + nh, ns + 2 + nh)
@@ -163,7 +158,7 @@ def observe_flat(sim: C.FireFightSim, b: int, caps, levels):
     src_slot = np.zeros((n, caps.flat_sources), np.int64)
     hot_slot = np.zeros((n, caps.flat_hotspots), np.int64)
     obs = np.zeros((n, caps.flat_obs))
-    joint = np.zeros((n, n_actions(caps)), np.bool_)
+    joint = np.zeros((n, caps.flat_actions), np.bool_)
     head_mask = np.zeros(UA.N_MACRO + ns + nh, np.bool_)
     ua_src = np.zeros(caps.ua_sources, np.int64)
     for i in range(n):
@@ -267,10 +262,9 @@ class FlatVecEnv:
         self.sim = C.FireFightSim(sc, B, flight_mode)
         self.n_uav = sc.n_uavs
         self.n_agents = {"flat": self.n_uav}
-        self.n_actions = n_actions(caps)
+        self.n_actions = caps.flat_actions
         self.critic_size = flat_critic_size(caps)
-        root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-        self.seed_rngs = [np.random.default_rng(s) for s in root.spawn(B)]
+        self.seed_rngs = seed_streams(seed, B)
         self.seeds = np.zeros(B, np.int64)
         self.last_action = np.full((B, self.n_uav), -1, np.int64)
         self.acc = {"flat": np.zeros((B, self.n_uav))}
@@ -378,7 +372,7 @@ class FlatVecEnv:
 
 def flat_critic_size(caps) -> int:
     """The flat shared critic's input: the CCA's global observation + every UAV's last-action one-hot."""
-    return caps.cca_obs + caps.uavs * n_actions(caps)
+    return caps.cca_obs + caps.uavs * caps.flat_actions
 
 
 class FlatTorchScriptPolicy:

@@ -56,7 +56,7 @@ def level_specs(levels: Levels, suite: str) -> dict:
     heads = {"cca": [[f"base_for_slot_{k}", c.bases] for k in range(c.hotspots)],
              "ba": [["uav", c.ba_uavs], ["hotspot", c.ba_hotspots]],
              "ua": [["macro", 5], ["source", c.ua_source_head]],
-             "flat": [["action", c.ua_source_head + 1 + c.flat_hotspot_head + 2]]}
+             "flat": [["action", c.flat_actions]]}
     out = {}
     for level, segments, obs in (("cca", cca, c.cca_obs), ("ba", ba, c.ba_obs), ("ua", ua, c.ua_obs),
                                  ("flat", flat, c.flat_obs)):

@@ -53,6 +53,13 @@ LEVELS = ("cca", "ba", "ua")
 MACRO_KIND = np.array(UA.MACROS, np.int64)
 
 
+def seed_streams(seed, n: int) -> list:
+    """One generator of training layout seeds per environment, spawned from `seed` (an int, a
+    SeedSequence or None): the same root replays the same episodes."""
+    root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    return [np.random.default_rng(s) for s in root.spawn(n)]
+
+
 @dataclass
 class LevelRows:
     level: str
@@ -92,8 +99,7 @@ class HierarchyVecEnv:
         self.reward_model = RewardModel(self.levels, sc)
         self.n_bases, self.n_uav, self.n_hot = sc.n_bases, sc.n_uavs, sc.n_hotspots_total
         self.n_agents = {"cca": 1, "ba": self.n_bases, "ua": self.n_uav}
-        root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-        self.seed_rngs = [np.random.default_rng(s) for s in root.spawn(B)]
+        self.seed_rngs = seed_streams(seed, B)
         self.seeds = np.zeros(B, np.int64)
         # the agents' records, per environment
         self.assigned = np.full((B, self.n_hot), -1, np.int64)
