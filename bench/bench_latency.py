@@ -3,6 +3,11 @@ after new-hotspot events (Fig. 6).
 
     python bench/bench_latency.py [--seeds 3] [--methods greedy,astar_greedy,scripted,ga,optimizer]
                                   [--out out/latency]
+    python bench/bench_latency.py --methods scripted,hmappo=random   # the exported hierarchy, observations included
+
+`hmappo=DIR` times a policy folder as `firefight eval` runs it (every agent at batch 1, one torch
+thread, its observation built), `hmappo=random` a randomly initialised folder of the paper's shape
+per scale (training/export.py --random).
 
 Single-decision latency = mean per-step decision time x the method's decision interval (paper
 §5.6): Greedy, A*+Greedy, the GA and the optimiser decide every 6 steps (their minute's decision
@@ -21,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -34,9 +40,11 @@ PAPER_MS = {  # Table 15 as the text gives it (small -> large; medium not given)
     "scripted": {},
     "ga": {"scale-small": 261.52, "scale-large": 2491.89},
     "optimizer": {},
+    "hmappo": {"scale-small": 0.63, "scale-large": 0.79},  # the paper's H-MAPPO-LSTM, RTX 4090 workstation
 }
-INTERVAL = {"greedy": 6, "astar_greedy": 6, "scripted": 1, "ga": 6, "optimizer": 6}
+INTERVAL = {"greedy": 6, "astar_greedy": 6, "scripted": 1, "ga": 6, "optimizer": 6, "hmappo": 1}
 GOAL_SHARE = {"astar_greedy": 0.5, "ga": 1.0}  # issue 4: A*+Greedy <= half the paper's; issue 12: GA <= the paper's
+GOAL_MS = {"hmappo": 0.5}  # issue 10: <= 0.5 ms per step at every scale on this CPU, observations included
 METHODS = ("greedy", "astar_greedy", "scripted", "ga", "optimizer")
 
 
@@ -45,10 +53,17 @@ METHODS = ("greedy", "astar_greedy", "scripted", "ga", "optimizer")
 # with a whole episode per suite (one on scale-large takes many minutes of solves).
 WARM_ONCE = {"optimizer"}
 _warmed: set[str] = set()
+_RANDOM_FOLDERS = tempfile.TemporaryDirectory()  # hmappo=random's folders, removed at exit
 
 
 def measure(method_name: str, suite: str, seeds: list[int]) -> dict:
     sc = load_scenario(suite)
+    name = method_name.partition("=")[0]
+    if method_name == "hmappo=random":  # the paper's shape, random weights, this scale's capacities
+        from training.export import export_random
+        folder = Path(_RANDOM_FOLDERS.name) / suite
+        export_random(folder, suite, 0)
+        method_name = f"hmappo={folder}"
     m = make_method(method_name, sc)
     if method_name not in WARM_ONCE:
         m.run(1_000_000)  # warm-up: load the compiled kernels and the method's per-scale buffers
@@ -62,9 +77,9 @@ def measure(method_name: str, suite: str, seeds: list[int]) -> dict:
     for seed in seeds:
         steps += m.run(seed).metrics["steps"]
     per_step = sum(holder.decision_times) / steps
-    out = {"method": method_name, "suite": suite, "seeds": seeds, "steps": steps,
-           "single_decision_ms": 1000 * per_step * INTERVAL[method_name],
-           "replan_ms": [1000 * x for x in holder.replan_times], "paper_ms": PAPER_MS[method_name].get(suite)}
+    out = {"method": name, "suite": suite, "seeds": seeds, "steps": steps,
+           "single_decision_ms": 1000 * per_step * INTERVAL[name],
+           "replan_ms": [1000 * x for x in holder.replan_times], "paper_ms": PAPER_MS[name].get(suite)}
     return out
 
 
@@ -83,13 +98,13 @@ def main():
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "latency.json").write_text(json.dumps({"scale": rows, "replanning": replans}, indent=1))
-    lines = ["| method | scale | single-decision latency (ms) | paper (ms) | goal: A*+Greedy <= half the paper's, GA <= the paper's |",
+    lines = ["| method | scale | single-decision latency (ms) | paper (ms) | goal: A*+Greedy <= half the paper's, GA <= the paper's, hmappo <= 0.5 ms |",
              "|---|---|---|---|---|"]
     for r in rows:
         paper = PAPER_MS[r["method"]].get(r["suite"])
         goal = ""
-        if r["method"] in GOAL_SHARE and paper is not None:
-            bound = GOAL_SHARE[r["method"]] * paper
+        bound = GOAL_MS.get(r["method"], GOAL_SHARE[r["method"]] * paper if r["method"] in GOAL_SHARE and paper else None)
+        if bound is not None:
             goal = f"{'met' if r['single_decision_ms'] <= bound else 'MISSED'} (<= {bound:.3g})"
         lines.append(f"| {r['method']} | {r['suite']} | {r['single_decision_ms']:.3f} | "
                      f"{'' if paper is None else paper} | {goal} |")

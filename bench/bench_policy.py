@@ -9,7 +9,9 @@ Median and p99 per call in ms; the machine's load average is printed with them.
 `--table15` adds the paper's Table-15 metric per scale (docs/training.md): the mean decision time
 of all levels per simulation step, UAs every step, BAs every 2, CCA every 6, i.e.
 N x t_UA + M x t_BA / 2 + t_CCA / 6 with every agent at batch 1 (as the nodes run), and the same
-with each level batched over its agents (one call of N rows, one of M rows). `--folder DIR` times
+with each level batched over its agents (one call of N rows, one of M rows); beside it, the bytes
+of weights those batched calls read per step and one matrix-vector product over as many bytes,
+the floor of any fp32 form on this machine (the weights do not fit in a core's L2). `--folder DIR` times
 an exported policy folder (e.g. a trained run's) instead of random weights of the paper's shape.
 """
 
@@ -105,10 +107,12 @@ def table15(args) -> int:
             specs = level_specs(levels, suite)
             n = {"cca": 1, "ba": sc.n_bases, "ua": sc.n_uavs}
             every = {"cca": 6, "ba": 2, "ua": 1}
-            one, batched, parts = 0.0, 0.0, []
+            one, batched, parts, weight_mb = 0.0, 0.0, [], 0.0
             for level in ("cca", "ba", "ua"):
                 policy = folder.policy(level, 0)
                 spec = specs[level]
+                # what a batched call must read whatever its batch: the level's weights, once per call
+                weight_mb += sum(q.numel() * q.element_size() for q in policy.module.parameters()) / 1e6 / every[level]
                 for rows, out in ((1, "one"), (n[level], "batched")):
                     obs = rng.random((rows, spec["obs"]), dtype=np.float32)
                     mask = rng.random((rows, spec["outputs"])) > 0.3
@@ -123,7 +127,14 @@ def table15(args) -> int:
                             ua_one = (med, float(np.percentile(t, 99)))
                     else:
                         batched += med / every[level]
-            print(f"{suite}: per step, every agent at batch 1: {one:.3f} ms; each level batched: {batched:.3f} ms; "
+            # the floor of any fp32 form: one matrix-vector product reading the same bytes
+            matrix = torch.rand(int(weight_mb * 1e6 / 4) // 1024, 1024)
+            vector = torch.rand(1024)
+            timed(lambda: torch.mv(matrix, vector), 50)
+            floor = float(np.median(timed(lambda: torch.mv(matrix, vector), args.calls)))
+            print(f"{suite}: per step, every agent at batch 1: {one:.3f} ms; each level batched: {batched:.3f} ms "
+                  f"({weight_mb:.1f} MB of weights read per step; one matrix-vector product over as many bytes "
+                  f"{floor:.3f} ms); "
                   f"one UAV node's decision: median {ua_one[0]:.3f} ms, p99 {ua_one[1]:.3f} ms  [{'; '.join(parts)}]")
     return 0
 

@@ -55,7 +55,12 @@ MACRO_KIND = np.array(UA.MACROS, np.int64)
 
 def seed_streams(seed, n: int) -> list:
     """One generator of training layout seeds per environment, spawned from `seed` (an int, a
-    SeedSequence or None): the same root replays the same episodes."""
+    SeedSequence or None; or a list of one SeedSequence per environment, a training worker's share
+    of its run's): the same root replays the same episodes."""
+    if isinstance(seed, list):
+        if len(seed) != n:
+            raise ValueError(f"seed_streams: {len(seed)} seed sequences for {n} environments")
+        return [np.random.default_rng(s) for s in seed]
     root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
     return [np.random.default_rng(s) for s in root.spawn(n)]
 

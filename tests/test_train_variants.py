@@ -10,7 +10,7 @@ from training.export import export_run  # noqa: E402
 from training.train import build_models, levels_for, scenario_for, train  # noqa: E402
 
 torch.set_num_threads(1)
-TINY = {"num_envs": 2, "rollout_steps": 20, "total_updates": 1, "torch_threads": 1, "seq_len": 5,
+TINY = {"num_envs": 2, "workers": 1, "rollout_steps": 20, "total_updates": 1, "torch_threads": 1, "seq_len": 5,
         "validation": {"seeds": [10000, 10001], "every_updates": 100, "max_steps": 30},
         "actor": {"hidden": 16, "layers": 1, "fc": [16, 8], "channels": 4, "vector_hidden": 8},
         "critic": {"hidden": 16, "layers": 1, "fc": [16, 8, 8]}}

@@ -49,7 +49,8 @@ class TrainConfig(_S):
     scenario_file: str = ""                 # a user scenario YAML instead of `suite` (tests: short episodes)
     seed: int = 0
     hierarchy: str = "hmappo"               # "hmappo" (three levels) or "flat_mappo" (ablation A2: UAV agents only)
-    num_envs: int = 16                      # assumption: environments per process
+    num_envs: int = 16                      # assumption: environments of the run, split over the workers
+    workers: int = 1                        # training processes, one per core (data parallel, train.py)
     rollout_steps: int = 200                # paper §5.2: rollouts of 200 steps
     total_updates: int = 100
     time_limit_min: float = 0.0             # stop after this much wall time (0: none); lr follows total_updates
@@ -86,7 +87,7 @@ class TrainConfigError(ValueError):
 
 CHOICES = {"hierarchy": ("hmappo", "flat_mappo"), "old_policy": ("hard", "soft"), "actors": ("per_agent", "shared", "shared_id"),
            "critics": ("shared", "per_agent")}
-POSITIVE = ("num_envs", "rollout_steps", "total_updates", "seq_len", "epochs", "num_minibatches", "torch_threads",
+POSITIVE = ("num_envs", "workers", "rollout_steps", "total_updates", "seq_len", "epochs", "num_minibatches", "torch_threads",
             "checkpoint_every")
 
 
@@ -122,6 +123,8 @@ def from_dict(raw: dict, where: str = "config") -> TrainConfig:
     for field in POSITIVE:
         if getattr(cfg, field) <= 0:
             raise TrainConfigError(f"{where}: field `{field}` must be > 0, got {getattr(cfg, field)}")
+    if cfg.num_envs % cfg.workers:
+        raise TrainConfigError(f"{where}: field `num_envs` ({cfg.num_envs}) must split evenly over `workers` ({cfg.workers})")
     for field in ("gamma", "gae_lambda", "tau"):
         if not 0.0 < getattr(cfg, field) <= 1.0:
             raise TrainConfigError(f"{where}: field `{field}` must be in (0, 1], got {getattr(cfg, field)}")

@@ -146,6 +146,12 @@ def normalise_advantages(adv: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return np.where(valid, (adv - v.mean()) / (v.std() + 1e-8), 0.0)
 
 
+def local_moments(x: np.ndarray) -> tuple[int, float, float]:
+    if x.size == 0:
+        return 0, 0.0, 0.0
+    return x.size, float(x.mean()), float((x ** 2).mean())
+
+
 class ValueNorm:
     """Running mean and variance of a level's value targets (MAPPO's ValueNorm, debiased EMA,
     beta 0.99999): the critic predicts normalised values, so each level's value loss is O(1) even
@@ -155,12 +161,15 @@ class ValueNorm:
         self.beta, self.eps = beta, eps
         self.mean = self.mean_sq = self.debias = 0.0
 
-    def update(self, x: np.ndarray) -> None:
-        x = np.asarray(x, np.float64)
-        if x.size == 0:
+    def update(self, x: np.ndarray, moments=None) -> None:
+        """One step towards the targets `x`. `moments(x) -> (count, mean, mean of squares)`, by
+        default those of `x`; the trainer's workers pass theirs over all workers' targets, so every
+        worker keeps the same statistics."""
+        count, mean, mean_sq = (moments or local_moments)(np.asarray(x, np.float64))
+        if count == 0:
             return
-        self.mean = self.beta * self.mean + (1 - self.beta) * x.mean()
-        self.mean_sq = self.beta * self.mean_sq + (1 - self.beta) * (x ** 2).mean()
+        self.mean = self.beta * self.mean + (1 - self.beta) * mean
+        self.mean_sq = self.beta * self.mean_sq + (1 - self.beta) * mean_sq
         self.debias = self.beta * self.debias + (1 - self.beta)
 
     def stats(self) -> tuple[float, float]:

@@ -20,6 +20,12 @@
 5. Old (behaviour) policy: hard copy, or the paper's soft update tau.
 6. Log (CSV, optional TensorBoard), validate on seeds 10000+ every N updates, checkpoint.
 
+Workers (`workers: 2`, one process per core): each collects its share of the environments and
+computes its gradients on its own rollout; every gradient step averages the gradients over the
+workers (and the ValueNorm statistics, and the statistics logged), so all hold the same weights:
+synchronous data parallelism, as DD-PPO, over torch.distributed's gloo on loopback. Worker 0 logs,
+checkpoints (every worker's collector) and exports; the validation seeds are split between them.
+
 Critic input (docs/training.md): the paper's 367 global vector (hierarchy/centralised.py, built
 once per environment step) plus the agent's one-hot id for the BA and UA critics (CCA 367, BA 370,
 UA 377 at the benchmark). The id makes a shared critic's value that of the agent's own reward; its
@@ -33,8 +39,11 @@ from __future__ import annotations
 import argparse
 import copy
 import csv
+import hashlib
 import math
+import os
 import pickle
+import socket
 import subprocess
 import sys
 import time
@@ -46,6 +55,7 @@ if __package__ in (None, ""):  # `python training/train.py`: make the repository
 import msgspec
 import numpy as np
 import torch
+import torch.distributed as dist
 import yaml
 
 from hierarchy.config import load_levels
@@ -55,8 +65,112 @@ from hierarchy.vec_env import HierarchyVecEnv
 from sim_node.scenario import load_scenario
 from training.config import TrainConfig, load_config, to_dict
 from training.networks import Actor, Critic
-from training.ppo import (Heads, ValueNorm, chunk_positions, explained_variance, gae, normalise_advantages,
-                          ppo_policy_loss)
+from training.ppo import (Heads, ValueNorm, chunk_positions, explained_variance, gae, local_moments,
+                          normalise_advantages, ppo_policy_loss)
+
+
+# ====================================================================================== workers
+class Team:
+    """The training processes and what they share at each step. One worker (the default): no
+    process group, every method the identity."""
+
+    def __init__(self, rank: int = 0, size: int = 1):
+        self.rank, self.size = rank, size
+
+    @property
+    def lead(self) -> bool:
+        return self.rank == 0
+
+    def share(self, n: int) -> slice:
+        """This worker's slice of n items (environments)."""
+        k = n // self.size
+        return slice(self.rank * k, (self.rank + 1) * k)
+
+    def average_gradients(self, params) -> None:
+        """Every parameter's gradient averaged over the workers. A parameter no worker has a
+        gradient for keeps none, so Adam skips it as it would with one worker."""
+        if self.size == 1:
+            return
+        params = list(params)
+        flat = torch.cat([p.grad.reshape(-1) if p.grad is not None else p.new_zeros(p.numel()) for p in params])
+        has = torch.tensor([p.grad is not None for p in params], dtype=torch.float32)
+        dist.all_reduce(flat)
+        dist.all_reduce(has)
+        flat /= self.size
+        offset = 0
+        for p, h in zip(params, has.tolist()):
+            p.grad = flat[offset:offset + p.numel()].view_as(p) if h else None
+            offset += p.numel()
+
+    def moments(self, x: np.ndarray) -> tuple[int, float, float]:
+        """(count, mean, mean of squares) of x over every worker's x (ValueNorm's update)."""
+        if self.size == 1:
+            return local_moments(x)
+        t = torch.tensor([x.size, x.sum(), (x ** 2).sum()], dtype=torch.float64)
+        dist.all_reduce(t)
+        n, total, total_sq = t.tolist()
+        return int(n), (total / n if n else 0.0), (total_sq / n if n else 0.0)
+
+    def any(self, flag: bool) -> bool:
+        if self.size == 1:
+            return bool(flag)
+        t = torch.tensor([float(flag)])
+        dist.all_reduce(t)
+        return bool(t.item() > 0)
+
+    def gather(self, obj) -> list:
+        """Every worker's obj, in rank order (small objects: statistics, pickled collectors)."""
+        if self.size == 1:
+            return [obj]
+        out = [None] * self.size
+        dist.all_gather_object(out, obj)
+        return out
+
+
+SOLO = Team()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _worker(rank: int, size: int, port: int, results, args: tuple) -> None:
+    """One training process: joins the group over loopback, trains, worker 0 reports the result."""
+    os.environ["GLOO_SOCKET_IFNAME"] = "lo"  # loopback only (the project's network rule)
+    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=size)
+    try:
+        result = _train(Team(rank, size), *args)
+        if rank == 0:
+            results.put(result)
+    finally:
+        dist.destroy_process_group()
+
+
+def _train_workers(cfg, *args) -> dict:
+    """`cfg.workers` processes (spawned: torch and forked threads do not mix), watched until all
+    end; one failing stops the others (they would wait for it for ever)."""
+    ctx = torch.multiprocessing.get_context("spawn")
+    results = ctx.SimpleQueue()
+    port = _free_port()
+    procs = [ctx.Process(target=_worker, args=(rank, cfg.workers, port, results, (cfg, *args)), daemon=True)
+             for rank in range(cfg.workers)]  # daemons: they end with this process
+    for proc in procs:
+        proc.start()
+    result = None
+    while any(proc.is_alive() for proc in procs) and not any(proc.exitcode for proc in procs):
+        if result is None and not results.empty():
+            result = results.get()
+        time.sleep(0.2)
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+        proc.join()
+    failed = [f"worker {rank} exit code {proc.exitcode}" for rank, proc in enumerate(procs) if proc.exitcode]
+    if failed:
+        raise RuntimeError(f"training workers failed: {', '.join(failed)}")
+    return result if result is not None else results.get()
 
 
 # ====================================================================================== models
@@ -182,24 +296,26 @@ class Collector:
     state, the episode statistics, the sampling generator. Pickled whole into a checkpoint, so a
     resumed run continues the very same episodes."""
 
-    def __init__(self, cfg: TrainConfig, levels, scenario, models: dict):
+    def __init__(self, cfg: TrainConfig, levels, scenario, models: dict, team: Team = SOLO):
         self.cfg = cfg
-        self.venv = make_venv(cfg, levels, scenario, cfg.num_envs, np.random.SeedSequence([cfg.seed, 1]))
+        # the run's environments, whatever the number of workers: this worker's share of one seed root
+        streams = np.random.SeedSequence([cfg.seed, 1]).spawn(cfg.num_envs)[team.share(cfg.num_envs)]
+        B = self.num_envs = len(streams)
+        self.venv = make_venv(cfg, levels, scenario, B, streams)
         self.venv.reset()
-        B = cfg.num_envs
         self.n_agents = dict(self.venv.n_agents)
         self.actor_h = {lv: torch.zeros(B, n, *models[lv].actor_state(1)[0].shape[1:]) for lv, n in self.n_agents.items()}
         self.actor_c = {lv: torch.zeros_like(h) for lv, h in self.actor_h.items()}
         self.critic_h = {lv: torch.zeros(B, n, *models[lv].critic_state(1)[0].shape[1:]) for lv, n in self.n_agents.items()}
         self.critic_c = {lv: torch.zeros_like(h) for lv, h in self.critic_h.items()}
-        self.generator = torch.Generator().manual_seed(cfg.seed)
+        self.generator = torch.Generator().manual_seed(worker_seed(cfg.seed, team.rank))
         self.episode_return = {lv: np.zeros(B) for lv in self.venv.agent_levels}  # level reward, mean over its agents
         self.env_steps = 0
 
     def collect(self, models: dict) -> tuple[dict, np.ndarray, dict]:
         """One rollout. Returns per level the transitions (dict of arrays), the critic-input table
         (steps * B, C) and episode statistics."""
-        cfg, venv, B = self.cfg, self.venv, self.cfg.num_envs
+        cfg, venv, B = self.cfg, self.venv, self.num_envs
         T = cfg.rollout_steps
         table = np.zeros((T, B, venv.critic_size), np.float32)
         buf = {lv: _Buffer(T * B * n, models[lv], self.actor_h[lv].shape[2:], self.critic_h[lv].shape[2:])
@@ -237,7 +353,7 @@ class Collector:
                     # a sequence starts at the agent's first decision of the rollout or the episode, or every seq_len
                     starts = (prev < 0) | rows.first[live] | (since[lv][e, a] >= cfg.seq_len)
                     since[lv][e, a] = np.where(starts, 1, since[lv][e, a] + 1)
-                    idx = b.add(e, a, step, rows.obs[live], rows.mask[live], act.numpy(), logp.numpy(), value,
+                    idx = b.add(e, a, step * B + e, rows.obs[live], rows.mask[live], act.numpy(), logp.numpy(), value,
                                 v[:, 0].numpy(), starts, (h0, c0), (ch0, cc0), rows.first[live])
                     pending[lv][e, a] = idx
                     self.actor_h[lv][et, at], self.actor_c[lv][et, at] = h1, c1
@@ -299,19 +415,19 @@ class _Buffer:
         self.n = 0
         self.cap = capacity
         self.f = {k: np.zeros(capacity, t) for k, t in (
-            ("env", np.int64), ("agent", np.int64), ("step", np.int64), ("logp", np.float32), ("value", np.float64),
+            ("env", np.int64), ("agent", np.int64), ("table_row", np.int64), ("logp", np.float32), ("value", np.float64),
             ("value_norm", np.float32), ("starts", bool), ("reward", np.float64), ("elapsed", np.int64),
             ("next_value", np.float64), ("terminated", bool), ("continues", bool), ("closed", bool),
             ("first", bool))}
         self.obs, self.mask, self.action = [], [], []
         self.states: list = []  # (index, actor h, actor c, critic h, critic c) of each sequence start
 
-    def add(self, env, agent, step, obs, mask, action, logp, value, value_norm, starts, actor_state, critic_state,
+    def add(self, env, agent, table_row, obs, mask, action, logp, value, value_norm, starts, actor_state, critic_state,
             first):
         k = len(env)
         idx = np.arange(self.n, self.n + k)
         f = self.f
-        f["env"][idx], f["agent"][idx], f["step"][idx] = env, agent, step
+        f["env"][idx], f["agent"][idx], f["table_row"][idx] = env, agent, table_row  # the row of the critic-input table
         f["logp"][idx], f["value"][idx], f["value_norm"][idx], f["starts"][idx] = logp, value, value_norm, starts
         f["first"][idx] = first
         self.obs.append(obs)
@@ -340,10 +456,13 @@ class _Buffer:
 
 
 # ====================================================================================== update
-def make_sequences(tr: dict, cfg: TrainConfig, m: LevelModels, reward_clip: float | None) -> dict | None:
+def make_sequences(tr: dict, cfg: TrainConfig, m: LevelModels, reward_clip: float | None,
+                   team: Team = SOLO) -> dict | None:
     """GAE per track, then the tracks cut into padded sequences (n_seq, seq_len, ...)."""
     n = len(tr["env"])
     if n == 0:
+        if m.value_norm:
+            m.value_norm.update(np.zeros(0), team.moments)  # the other workers' targets still count
         return None
     track = tr["env"] * m.n_agents + tr["agent"]
     order = np.argsort(track, kind="stable")  # each track's decisions in time order, tracks contiguous
@@ -354,7 +473,7 @@ def make_sequences(tr: dict, cfg: TrainConfig, m: LevelModels, reward_clip: floa
     adv, ret = gae(reward, tr["elapsed"][order], tr["value"][order], tr["next_value"][order],
                    tr["terminated"][order], tr["continues"][order], cfg.gamma, cfg.gae_lambda)
     if m.value_norm:
-        m.value_norm.update(ret)
+        m.value_norm.update(ret, team.moments)
     starts = tr["starts"][order]
     chunk, pos = chunk_positions(track[order], starts)
     n_seq, L = int(chunk.max()) + 1, cfg.seq_len
@@ -372,7 +491,7 @@ def make_sequences(tr: dict, cfg: TrainConfig, m: LevelModels, reward_clip: floa
     choice = padded(m.heads.has_choice(tr["mask"]), False)
     seq = {"obs": padded(tr["obs"]), "mask": padded(tr["mask"], False), "action": padded(tr["action"], -1),
            "logp_old": padded(tr["logp"]), "valid": valid, "choice": choice,
-           "table_index": padded(tr["step"] * cfg.num_envs + tr["env"]),
+           "table_index": padded(tr["table_row"]),
            "value_old": padded(tr["value"]), "returns": padded(ret, sorted_already=True),
            "adv_raw": padded(adv, sorted_already=True)}  # GAE ran on the track-ordered entries
     seq["adv"] = normalise_advantages(seq["adv_raw"], choice)
@@ -396,37 +515,49 @@ def lr_at(cfg: TrainConfig, update: int, start: float) -> float:
     return cfg.lr_final + 0.5 * (start - cfg.lr_final) * (1 + math.cos(math.pi * min(update, cfg.total_updates) / cfg.total_updates))
 
 
-def update_level(m: LevelModels, seq: dict, table: torch.Tensor, cfg: TrainConfig, generator: torch.Generator) -> dict:
-    """`epochs` x `num_minibatches` PPO steps on one level's sequences; returns mean statistics."""
-    t = {k: (torch.from_numpy(v) if isinstance(v, np.ndarray) else v) for k, v in seq.items()}
-    n_seq = t["obs"].shape[0]
-    per_batch = max(1, math.ceil(n_seq / cfg.num_minibatches))
-    priority = t["priority"].double() + 1e-8
+def update_level(m: LevelModels, seq: dict | None, table: torch.Tensor, cfg: TrainConfig, generator: torch.Generator,
+                 team: Team = SOLO) -> dict:
+    """`epochs` x `num_minibatches` PPO steps on one level's sequences; returns mean statistics.
+    A worker with no sequences of the level (`seq` None) still takes every step with the others'
+    averaged gradients, so the workers' weights stay the same."""
     logs = {"policy_loss": [], "value_loss": [], "entropy": [], "clip_frac": [], "approx_kl": []}
+    if seq is not None:
+        t = {k: (torch.from_numpy(v) if isinstance(v, np.ndarray) else v) for k, v in seq.items()}
+        per_batch = max(1, math.ceil(t["obs"].shape[0] / cfg.num_minibatches))
+        priority = t["priority"].double() + 1e-8
     for _ in range(cfg.epochs):
         for _ in range(cfg.num_minibatches):
-            i = torch.multinomial(priority, per_batch, replacement=True, generator=generator)
-            valid = t["valid"][i].float()
-            logits, _ = m.run_actors(m.actors, t["obs"][i], t["mask"][i], (t["actor_h"][i], t["actor_c"][i]), t["agent"][i])
-            logp, entropy = m.heads.log_prob_entropy(logits, t["mask"][i], t["action"][i])
-            choice = t["choice"][i].float()
-            pg_loss, clip_frac, approx_kl = ppo_policy_loss(logp, t["logp_old"][i], t["adv"][i].float(), choice, cfg.clip)
-            entropy_mean = (entropy * choice).sum() / choice.sum().clamp(min=1)
             m.actor_opt.zero_grad()
-            (pg_loss - cfg.entropy_coef * entropy_mean).backward()
+            if seq is not None:
+                i = torch.multinomial(priority, per_batch, replacement=True, generator=generator)
+                valid = t["valid"][i].float()
+                logits, _ = m.run_actors(m.actors, t["obs"][i], t["mask"][i], (t["actor_h"][i], t["actor_c"][i]),
+                                         t["agent"][i])
+                logp, entropy = m.heads.log_prob_entropy(logits, t["mask"][i], t["action"][i])
+                choice = t["choice"][i].float()
+                pg_loss, clip_frac, approx_kl = ppo_policy_loss(logp, t["logp_old"][i], t["adv"][i].float(), choice,
+                                                                cfg.clip)
+                entropy_mean = (entropy * choice).sum() / choice.sum().clamp(min=1)
+                (pg_loss - cfg.entropy_coef * entropy_mean).backward()
+            team.average_gradients(m.actors.parameters())
             torch.nn.utils.clip_grad_norm_(m.actors.parameters(), cfg.max_grad_norm)
             m.actor_opt.step()
 
-            rows = table[t["table_index"][i]]  # (mb, L, C): the global critic input, built once per env step
-            values, _ = m.run_critics(m.project(rows), (t["critic_h"][i], t["critic_c"][i]), t["agent"][i])
-            value_loss = (((values - t["target"][i].float()) ** 2) * valid).sum() / valid.sum().clamp(min=1)
             m.critic_opt.zero_grad()
-            value_loss.backward()
+            if seq is not None:
+                rows = table[t["table_index"][i]]  # (mb, L, C): the global critic input, built once per env step
+                values, _ = m.run_critics(m.project(rows), (t["critic_h"][i], t["critic_c"][i]), t["agent"][i])
+                value_loss = (((values - t["target"][i].float()) ** 2) * valid).sum() / valid.sum().clamp(min=1)
+                value_loss.backward()
+            team.average_gradients(m.critics.parameters())
             torch.nn.utils.clip_grad_norm_(m.critics.parameters(), cfg.max_grad_norm)
             m.critic_opt.step()
-            for k, v in (("policy_loss", pg_loss), ("value_loss", value_loss), ("entropy", entropy_mean),
-                         ("clip_frac", clip_frac), ("approx_kl", approx_kl)):
-                logs[k].append(float(v.detach()))
+            if seq is not None:
+                for k, v in (("policy_loss", pg_loss), ("value_loss", value_loss), ("entropy", entropy_mean),
+                             ("clip_frac", clip_frac), ("approx_kl", approx_kl)):
+                    logs[k].append(float(v.detach()))
+    if seq is None:
+        return {}
     out = {k: float(np.mean(v)) for k, v in logs.items()}
     valid = seq["valid"]
     out["explained_variance"] = explained_variance(seq["value_old"][valid], seq["returns"][valid])
@@ -436,13 +567,25 @@ def update_level(m: LevelModels, seq: dict, table: torch.Tensor, cfg: TrainConfi
 
 
 # ====================================================================================== validation
-def validate(models: dict, cfg: TrainConfig, levels, scenario, replace_random: tuple = ()) -> dict:
+def validate(models: dict, cfg: TrainConfig, levels, scenario, replace_random: tuple = (), team: Team = SOLO) -> dict:
     """Play of the current actors on the validation seeds, one episode each: argmax (as
     `hmappo=DIR`), or sampled with a fixed seed when `validation.greedy` is false; the actors
     batched over environments (the exported policies run each agent at batch 1; the same math,
-    last bits aside). Levels in `replace_random` play uniformly over their masks instead."""
+    last bits aside). Levels in `replace_random` play uniformly over their masks instead. With
+    workers, each plays every `workers`-th seed (sampled play then draws from other streams)."""
     lo, hi = cfg.validation.seeds
-    seeds = list(range(lo, hi + 1))
+    seeds = list(range(lo, hi + 1))[team.rank::team.size]
+    mine = _validation_episodes(models, cfg, levels, scenario, replace_random, seeds) if seeds else []
+    results = [r for part in team.gather(mine) for r in part]
+    J = np.array([r["J"] for r in results])
+    return {"val_J_median": float(np.median(J)), "val_J_mean": float(np.mean(J)),
+            "val_completion_min_median": float(np.median([r["mission_time_min"] for r in results])),
+            "val_containment_mean": float(np.mean([r["containment_pct"] for r in results])),
+            "val_seeds": f"{lo}-{hi}"}
+
+
+def _validation_episodes(models: dict, cfg: TrainConfig, levels, scenario, replace_random: tuple, seeds: list) -> list:
+    """One episode's metrics (J, completion, containment) per seed, in the seeds' order."""
     venv = make_venv(cfg, levels, scenario, len(seeds), 0)
     venv.reset(seeds)
     state = {lv: [torch.zeros(len(seeds), n, *models[lv].actor_state(1)[0].shape[1:]) for _ in range(2)]
@@ -476,13 +619,8 @@ def validate(models: dict, cfg: TrainConfig, levels, scenario, replace_random: t
                 state[lv][0][end.env] = state[lv][1][end.env] = 0.0
         if len(results) == len(seeds):
             break
-    for b in range(len(seeds)):  # cut short by max_steps: counted as timed out at the step limit
-        results.setdefault(b, {"J": float("nan"), "mission_time_min": float("nan"), "containment_pct": float("nan")})
-    J = np.array([results[b]["J"] for b in range(len(seeds))])
-    return {"val_J_median": float(np.median(J)), "val_J_mean": float(np.mean(J)),
-            "val_completion_min_median": float(np.median([results[b]["mission_time_min"] for b in results])),
-            "val_containment_mean": float(np.mean([results[b]["containment_pct"] for b in results])),
-            "val_seeds": f"{lo}-{hi}"}
+    cut = {"J": float("nan"), "mission_time_min": float("nan"), "containment_pct": float("nan")}  # cut short by max_steps
+    return [{k: results.get(b, cut)[k] for k in cut} for b in range(len(seeds))]
 
 
 # ====================================================================================== run
@@ -521,46 +659,91 @@ class Logger:
                     self.tb.add_scalar(k, v, row["env_steps"])
 
 
-def save_checkpoint(path: Path, update: int, models: dict, collector: Collector, generator: torch.Generator) -> None:
+def worker_seed(seed: int, rank: int) -> int:
+    """A worker's seed for its own streams (sampling, mini-batches); worker 0's is the run's, so one
+    worker plays exactly as before workers existed."""
+    return seed if rank == 0 else int(np.random.SeedSequence([seed, rank]).generate_state(1)[0])
+
+
+def merge_stats(parts: list) -> dict:
+    """The workers' rollout statistics as one."""
+    return {"episodes": sum(p["episodes"] for p in parts), "terminated": sum(p["terminated"] for p in parts),
+            "J": [j for p in parts for j in p["J"]],
+            "return": {lv: [r for p in parts for r in p["return"][lv]] for lv in parts[0]["return"]}}
+
+
+def merge_update_logs(parts: list) -> dict:
+    """The workers' per-level update statistics: means of the means, sums of the counts."""
+    out = {}
+    for lv in parts[0]:
+        logs = [p[lv] for p in parts if p[lv]]
+        for k in logs[0] if logs else ():
+            out[f"{lv}_{k}"] = (sum(x[k] for x in logs) if k in ("samples", "choices")
+                                else float(np.mean([x[k] for x in logs])))
+    return out
+
+
+def weights_digest(models: dict) -> str:
+    """A hash of every network's weights (actors, behaviour copies, critics) of the worker."""
+    h = hashlib.sha256()
+    for lv in sorted(models):
+        for part in (models[lv].actors, models[lv].behaviour, models[lv].critics):
+            for v in part.state_dict().values():
+                h.update(v.detach().numpy().tobytes())
+    return h.hexdigest()
+
+
+def save_checkpoint(path: Path, update: int, models: dict, workers: list) -> None:
+    """The models (the same on every worker) and each worker's collector and generators."""
     tmp = path.with_suffix(".tmp")
-    torch.save({"update": update, "models": {lv: m.state_dict() for lv, m in models.items()},
-                "collector": pickle.dumps(collector), "generator": generator.get_state(),
-                "torch_rng": torch.get_rng_state()}, tmp)
+    torch.save({"update": update, "models": {lv: m.state_dict() for lv, m in models.items()}, "workers": workers}, tmp)
     tmp.replace(path)
 
 
 def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False, export: bool = True,
           stop_after: int | None = None) -> dict:
-    """Train (or resume) into run_dir; `stop_after` stops after that many updates of this call
-    (checkpointed), as an interrupted run would."""
-    run_dir = Path(run_dir)
+    """Train (or resume) into run_dir, in `cfg.workers` processes; `stop_after` stops after that
+    many updates of this call (checkpointed), as an interrupted run would."""
+    args = (Path(run_dir), resume, quiet, export, stop_after)
+    return _train(SOLO, cfg, *args) if cfg.workers == 1 else _train_workers(cfg, *args)
+
+
+def _train(team: Team, cfg: TrainConfig, run_dir: Path, resume: bool, quiet: bool, export: bool,
+           stop_after: int | None) -> dict:
+    """One worker's training loop (the whole run with one worker)."""
     run_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg.torch_threads)
-    torch.manual_seed(cfg.seed)
+    torch.manual_seed(cfg.seed)  # the same initial weights on every worker
     levels = levels_for(cfg)
     scenario = scenario_for(cfg)
     models = build_models(cfg, levels, scenario)
     ckpt_path = run_dir / "checkpoint.pt"
     start = 0
-    generator = torch.Generator().manual_seed(cfg.seed + 1)
+    generator = torch.Generator().manual_seed(worker_seed(cfg.seed + 1, team.rank))
     if resume and ckpt_path.exists():
         ck = torch.load(ckpt_path, weights_only=False)
+        if len(ck["workers"]) != team.size:
+            raise ValueError(f"{run_dir}: resumed with workers {team.size}, the run has {len(ck['workers'])}")
         for lv, m in models.items():
             m.load_state_dict(ck["models"][lv])
-        collector = pickle.loads(ck["collector"])
-        if collector.cfg.num_envs != cfg.num_envs:
-            raise ValueError(f"{run_dir}: resumed with num_envs {cfg.num_envs}, the run has {collector.cfg.num_envs}")
+        mine = ck["workers"][team.rank]
+        collector = pickle.loads(mine["collector"])
+        if collector.num_envs * team.size != cfg.num_envs:
+            raise ValueError(f"{run_dir}: resumed with num_envs {cfg.num_envs}, the run has "
+                             f"{collector.num_envs * team.size}")
         collector.cfg = cfg
-        generator.set_state(ck["generator"])
-        torch.set_rng_state(ck["torch_rng"])
+        generator.set_state(mine["generator"])
+        torch.set_rng_state(mine["torch_rng"])
         start = ck["update"]
-        (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))  # what it resumes with
+        if team.lead:
+            (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))  # what it resumes with
     else:
-        collector = Collector(cfg, levels, scenario, models)
-        (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
-        (run_dir / "commit.txt").write_text(git_commit() + "\n")
-        (run_dir / "metrics.csv").unlink(missing_ok=True)
-    logger = Logger(run_dir, cfg.tensorboard)
+        collector = Collector(cfg, levels, scenario, models, team)
+        if team.lead:
+            (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+            (run_dir / "commit.txt").write_text(git_commit() + "\n")
+            (run_dir / "metrics.csv").unlink(missing_ok=True)
+    logger = Logger(run_dir, cfg.tensorboard) if team.lead else None
     t_run = time.perf_counter()
     last_val: dict = {}
     row: dict = {}
@@ -578,43 +761,54 @@ def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False, 
         torch.set_num_threads(cfg.torch_threads)
         t1 = time.perf_counter()
         table = torch.from_numpy(table)
-        row = {"update": update + 1, "env_steps": collector.env_steps, "episodes": stats["episodes"],
+        parts = team.gather((stats, collector.env_steps))
+        stats, env_steps = merge_stats([p[0] for p in parts]), sum(p[1] for p in parts)
+        row = {"update": update + 1, "env_steps": env_steps, "episodes": stats["episodes"],
                "train_J_mean": float(np.mean(stats["J"])) if stats["J"] else float("nan"),
                "terminated_share": stats["terminated"] / stats["episodes"] if stats["episodes"] else float("nan")}
+        update_logs, seconds = {}, {}
         for lv in models:
             row[f"{lv}_return"] = float(np.mean(stats["return"][lv])) if stats["return"][lv] else float("nan")
-            seq = make_sequences(transitions[lv], cfg, models[lv], cfg.reward_clip.get(lv))
-            if seq is None or lv not in cfg.trained_levels:
+            seq = make_sequences(transitions[lv], cfg, models[lv], cfg.reward_clip.get(lv), team)
+            if lv not in cfg.trained_levels or not team.any(seq is not None):
                 continue
             t_level = time.perf_counter()
-            for k, v in update_level(models[lv], seq, table, cfg, generator).items():
-                row[f"{lv}_{k}"] = v
-            row[f"{lv}_update_s"] = time.perf_counter() - t_level
+            update_logs[lv] = update_level(models[lv], seq, table, cfg, generator, team)
+            seconds[f"{lv}_update_s"] = time.perf_counter() - t_level
             models[lv].update_behaviour(cfg)
+        row.update(merge_update_logs(team.gather(update_logs)) if update_logs else {})
+        row.update(seconds)
         t2 = time.perf_counter()
         row.update({"collect_s": t1 - t0, "update_s": t2 - t1, "collect_steps_per_s": cfg.rollout_steps * cfg.num_envs / (t1 - t0),
                     "steps_per_s": cfg.rollout_steps * cfg.num_envs / (t2 - t0), "wall_s": time.perf_counter() - t_run,
-                    "lr_actor": lr_at(cfg, update, cfg.lr_actor)})
-        done = update + 1 == cfg.total_updates or (cfg.time_limit_min and row["wall_s"] > 60 * cfg.time_limit_min)
+                    "lr_actor": lr_at(cfg, update, cfg.lr_actor), "workers": team.size})
+        done = team.any(update + 1 == cfg.total_updates or (cfg.time_limit_min and row["wall_s"] > 60 * cfg.time_limit_min))
         interrupted = stop_after is not None and update + 1 - start >= stop_after
         if (update + 1) % cfg.validation.every_updates == 0 or done:
             torch.set_num_threads(1)
-            last_val = validate(models, cfg, levels, scenario)
+            last_val = validate(models, cfg, levels, scenario, team=team)
             torch.set_num_threads(cfg.torch_threads)
             row.update(last_val)
-        logger.write(row)
-        if not quiet:
+        if team.lead:
+            logger.write(row)
+        if not quiet and team.lead:
             left = (cfg.total_updates - update - 1) * row["wall_s"] / max(1, update + 1 - start)
-            print(f"update {update + 1}/{cfg.total_updates}  env-steps {collector.env_steps}  "
+            print(f"update {update + 1}/{cfg.total_updates}  env-steps {env_steps}  "
                   f"{row['steps_per_s']:.0f} steps/s (collect {row['collect_steps_per_s']:.0f})  ETA {left / 60:.1f} min  "
                   f"train J {row['train_J_mean']:.1f}" + (f"  val J median {last_val['val_J_median']:.1f}" if "val_J_median" in row else ""),
                   flush=True)
         if (update + 1) % cfg.checkpoint_every == 0 or done or interrupted:
-            save_checkpoint(ckpt_path, update + 1, models, collector, generator)
+            workers = team.gather({"collector": pickle.dumps(collector), "generator": generator.get_state(),
+                                   "torch_rng": torch.get_rng_state(),
+                                   "weights": weights_digest(models) if team.size > 1 else None})
+            if len({w["weights"] for w in workers}) > 1:  # the averaging keeps them equal; never trust it silently
+                raise RuntimeError(f"update {update + 1}: the workers' weights differ")
+            if team.lead:
+                save_checkpoint(ckpt_path, update + 1, models, workers)
         if done or interrupted:
             break
     result = {"run_dir": str(run_dir), "last": row, "validation": last_val}
-    if export:
+    if export and team.lead:
         from training.export import export_run
         export_run(run_dir, run_dir / "policy")
     return result

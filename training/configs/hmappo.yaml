@@ -3,7 +3,8 @@
 name: hmappo
 suite: static              # issue 10: the benchmark policy trains on static
 seed: 0
-num_envs: 16               # assumption: environments per process
+num_envs: 16               # assumption: environments of the run, split over the workers
+workers: 2                 # one training process per core here: 1.51x one process (bench/bench_train.py --workers 1,2)
 rollout_steps: 200         # paper §5.2
 total_updates: 300         # assumption: ~1M env steps
 seq_len: 20                # paper §5.2
@@ -27,4 +28,4 @@ actor: {hidden: 256, layers: 2, fc: [128, 64], channels: 32, vector_hidden: 64, 
 critic: {hidden: 512, layers: 2, fc: [256, 128, 64], core: lstm}                              # paper §4.1
 validation: {seeds: [10000, 10019], every_updates: 10, max_steps: 0}   # SPEC: validation seeds
 checkpoint_every: 10
-torch_threads: 1           # the update phase; 2 (the cores here) thrash when other jobs share the machine; collection uses 1
+torch_threads: 1           # per worker (the update phase; collection uses 1): two workers x 1 = the cores here

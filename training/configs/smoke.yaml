@@ -4,6 +4,7 @@ extends: hmappo.yaml
 name: smoke
 suite: scale-small         # 2 bases, 6 UAVs, 5 hotspots, spread off (SPEC §1)
 num_envs: 16
+workers: 1                 # one process: the tests and the short run stay one (two give 1.2x here: tiny networks, per-step overhead)
 rollout_steps: 100         # shorter than the paper's 200 to fit the budget
 total_updates: 40          # 64,000 env steps: validation J ~10 against ~100 for random masked (docs/training.md)
 actors: shared_id          # one actor per level with agent ids: fewer calls per step
