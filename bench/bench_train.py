@@ -33,7 +33,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", default="training/configs/hmappo.yaml")
     p.add_argument("--updates", type=int, default=3)
-    p.add_argument("--workers", default="", help="comma-separated worker counts to run side by side (default: the config's)")
+    p.add_argument("--workers", type=worker_counts, default=[None],
+                   help="comma-separated worker counts to run side by side (default: the config's)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=YAML")
     args = p.parse_args(argv)
     override = {"total_updates": args.updates, "validation": {"every_updates": 10**6}}
@@ -45,7 +46,7 @@ def main(argv=None) -> int:
         except ValueError:
             pass
         override[key] = value
-    counts = [int(w) for w in args.workers.split(",")] if args.workers else [None]
+    counts = args.workers
     rates = []
     for workers in counts:
         cfg = load_config(args.config, **override, **({"workers": workers} if workers else {}))
@@ -54,6 +55,13 @@ def main(argv=None) -> int:
         print("overall env-steps/s against " + f"{counts[0]} worker(s): " + ", ".join(
             f"{w} workers {r:.0f} ({r / rates[0]:.2f}x)" for w, r in zip(counts, rates)))
     return 0
+
+
+def worker_counts(text: str) -> list[int]:
+    try:
+        return [int(w) for w in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--workers {text!r}: expected comma-separated integers, e.g. 1,2") from None
 
 
 def run(cfg) -> float:

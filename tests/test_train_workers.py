@@ -56,3 +56,18 @@ def test_a_bad_workers_count_names_the_field(tmp_path):
     from training.config import TrainConfigError
     with pytest.raises(TrainConfigError, match="workers"):
         tiny_config(num_envs=3, workers=2)
+
+
+def test_a_checkpoint_from_before_workers_resumes_exactly(tmp_path):
+    cfg = tiny_config(tmp_path, total_updates=2, checkpoint_every=1)
+    train(cfg, tmp_path / "straight", quiet=True, export=False)
+    train(cfg, tmp_path / "old", quiet=True, export=False, stop_after=1)
+    path = tmp_path / "old" / "checkpoint.pt"
+    ck = torch.load(path, weights_only=False)
+    state = ck.pop("workers")[0]
+    ck.update({k: state[k] for k in ("collector", "generator", "torch_rng")})  # one process's state at the top
+    torch.save(ck, path)
+    train(cfg, tmp_path / "old", resume=True, quiet=True, export=False)
+    a = torch.load(tmp_path / "straight" / "checkpoint.pt", weights_only=False)["models"]["ua"]["actors"]
+    b = torch.load(path, weights_only=False)["models"]["ua"]["actors"]
+    assert all(torch.equal(a[k], b[k]) for k in a)

@@ -722,11 +722,13 @@ def _train(team: Team, cfg: TrainConfig, run_dir: Path, resume: bool, quiet: boo
     generator = torch.Generator().manual_seed(worker_seed(cfg.seed + 1, team.rank))
     if resume and ckpt_path.exists():
         ck = torch.load(ckpt_path, weights_only=False)
-        if len(ck["workers"]) != team.size:
-            raise ValueError(f"{run_dir}: resumed with workers {team.size}, the run has {len(ck['workers'])}")
+        # a checkpoint from before workers existed holds one process's state at the top level
+        workers = ck.get("workers") or [{k: ck[k] for k in ("collector", "generator", "torch_rng")}]
+        if len(workers) != team.size:
+            raise ValueError(f"{run_dir}: resumed with workers {team.size}, the run has {len(workers)}")
         for lv, m in models.items():
             m.load_state_dict(ck["models"][lv])
-        mine = ck["workers"][team.rank]
+        mine = workers[team.rank]
         collector = pickle.loads(mine["collector"])
         if collector.num_envs * team.size != cfg.num_envs:
             raise ValueError(f"{run_dir}: resumed with num_envs {cfg.num_envs}, the run has "
