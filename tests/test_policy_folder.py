@@ -46,10 +46,23 @@ def test_the_exported_form_is_the_training_forms_math_with_explicit_state(level,
         assert torch.allclose(seq[:, -1], le, atol=1e-5)
 
 
-def test_the_critic_values_a_sequence():
-    critic = Critic(load_levels().capacities_for("static").critic)
-    values, (h, c) = critic(torch.zeros(3, 5, 367), critic.initial_state(3))
-    assert values.shape == (3, 5) and h.shape == (3, 2, 512)
+def test_the_critic_values_a_sequence_once_for_every_agent():
+    critic = Critic(load_levels().capacities_for("static").critic, agents=10)
+    with torch.no_grad():
+        critic.agent_embedding.weight.normal_()
+    x = torch.randn(3, 5, 367)
+    values, (h, c) = critic(x, critic.initial_state(3))
+    assert values.shape == (3, 5, 10) and h.shape == (3, 2, 512)
+    # agent k's value is the head on the trunk's output concatenated with k's one-hot id
+    y, _ = critic.trunk(x, critic.initial_state(3))
+    first = critic.fc[0]
+    concat = torch.nn.Linear(512 + 10, first.out_features)
+    with torch.no_grad():
+        concat.weight.copy_(torch.cat([first.weight, first.weight @ critic.agent_embedding.weight.T], 1))
+        concat.bias.copy_(first.bias)
+        one_hot = torch.eye(10)[3].expand(3, 5, 10)
+        want = critic.fc[1:](concat(torch.cat([y, one_hot], 2)))[..., 0]
+    assert torch.allclose(values[..., 3], want, atol=1e-5)
 
 
 def test_a_random_folder_has_its_metadata_and_loads_shared_or_per_agent(tmp_path):

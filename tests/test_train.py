@@ -169,6 +169,7 @@ def test_a_rollout_is_cut_into_sequences_aligned_with_episode_resets(tmp_path):
     models = build_models(cfg, levels, sc)
     collector = Collector(cfg, levels, sc, models)
     transitions, table, stats = collector.collect(models)
+    table = torch.from_numpy(table)
     assert stats["episodes"] >= cfg.num_envs
     for level in ("cca", "ba", "ua"):
         tr, m = transitions[level], models[level]
@@ -190,6 +191,16 @@ def test_a_rollout_is_cut_into_sequences_aligned_with_episode_resets(tmp_path):
             logits, _ = m.run_actors(m.actors, obs, mask, (seq["actor_h"], seq["actor_c"]), torch.from_numpy(seq["agent"]))
             logp, _ = m.heads.log_prob_entropy(logits, mask, torch.from_numpy(seq["action"]))
         assert np.allclose(logp.numpy()[valid], seq["logp_old"][valid], atol=1e-5)
+        # every decision has its value target at its own critic step, in one critic track per environment
+        target = seq["critic_valid"]
+        assert target.sum() == len(tr["env"]) and target.shape[1:] == (cfg.seq_len, m.n_agents)
+        stepped = target.any(2)
+        assert (np.diff(stepped.astype(int), axis=1) <= 0).all()
+        assert stepped.sum() == len(tr["critic"]["env"]) <= cfg.rollout_steps * cfg.num_envs
+        # replaying the critic tracks from their stored states reproduces the values collected
+        with torch.no_grad():
+            values, _ = m.run_critics(table[seq["critic_table_index"]], (seq["critic_h"], seq["critic_c"]))
+        assert np.allclose(values.numpy()[target], seq["critic_value_old"][target], atol=1e-5)
 
 
 # ---------------------------------------------------------------------------------- checkpoints

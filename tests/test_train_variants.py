@@ -69,7 +69,9 @@ def test_flat_mappo_trains_exports_and_runs_as_flat_mappo_dir(tmp_path):
     caps = levels.capacities_for(sc.name)
     assert flat.n_agents == sc.n_uavs == 10 and len(flat.actors) == 10 and len(flat.critics) == 1
     assert flat.heads.sizes == [13] and caps.flat_obs == 84
-    assert flat.critic_size == flat_critic_size(caps) + sc.n_uavs  # global 165 + 10 x 13 last actions + the id
+    # the trunk on the global 165 + 10 x 13 last actions, a value per agent through its id
+    assert flat.critics[0].encoder[0].in_features == flat_critic_size(caps)
+    assert flat.critics[0].agent_embedding.num_embeddings == sc.n_uavs
     result = train(cfg, tmp_path / "run", quiet=True, export=False)
     assert result["last"]["flat_samples"] > 0
     meta = export_run(tmp_path / "run", tmp_path / "policy", check_steps=40)

@@ -253,13 +253,14 @@ class StepMLPActor(nn.Module):
 
 class Critic(nn.Module):
     """A level's value function on the centralised input (hierarchy/centralised.py::critic_input):
-    FC 512 -> 2-layer LSTM(512) -> FC 256/128/64 -> 1. State (h, c), each (B, layers, hidden).
+    a trunk FC 512 -> 2-layer LSTM(512), then the head FC 256/128/64 -> 1. State (h, c), each
+    (B, layers, hidden).
 
-    With `agents` > 0 the input is the global one plus the agent's one-hot id (the value of a
-    per-agent reward), written as the global projection plus a learnt per-agent vector: the same
-    first layer as on the concatenation, but the global part is projected once per environment
-    step and shared by every agent (`project`, then `forward_projected`). `core="mlp"` (A3)
-    replaces the LSTM with a 3-layer MLP and carries a dummy state."""
+    The trunk sees the global input only, so it runs once per environment at each of the level's
+    decision steps however many agents decide. With `agents` > 0 the head gives one value per agent
+    (the value of the agent's own reward): the trunk's output plus a learnt per-agent vector, which
+    is the head's first layer on the output concatenated with the agent's one-hot id.
+    `core="mlp"` (A3) replaces the LSTM with a 3-layer MLP and carries a dummy state."""
 
     def __init__(self, inputs: int, hidden: int = 512, layers: int = 2, fc: tuple[int, int, int] = (256, 128, 64),
                  agents: int = 0, core: str = "lstm"):
@@ -282,27 +283,29 @@ class Critic(nn.Module):
         z = torch.zeros(batch, self.layers, self.hidden)
         return z, z.clone()
 
-    def project(self, x: Tensor) -> Tensor:
-        """The first layer's global part, before the agent's id and the ReLU."""
-        return self.encoder[0](x)
-
-    def forward_projected(self, p: Tensor, state: tuple[Tensor, Tensor], agent: Tensor | None = None):
-        """p (B, T, hidden) from `project`, agent (B,) long -> values (B, T), the state after the last."""
-        if self.agent_embedding is not None:
-            p = p + self.agent_embedding(agent)[:, None]
-        z = torch.relu(p)
+    def trunk(self, x: Tensor, state: tuple[Tensor, Tensor]) -> tuple[Tensor, tuple[Tensor, Tensor]]:
+        """x (B, T, inputs) -> the trunk's output (B, T, hidden), the state after the last step."""
+        z = self.encoder(x)
         if self.core == "mlp":
-            return self.fc(self.mlp(z))[..., 0], state
+            return self.mlp(z), state
         h, c = state
         if z.shape[1] == 1:  # one step: the cells (see lstm_step)
             y, h, c = lstm_step(self.lstm, z[:, 0], h, c)
-            return self.fc(y[:, None])[..., 0], (h, c)
+            return y[:, None], (h, c)
         y, (h, c) = self.lstm(z, (h.transpose(0, 1).contiguous(), c.transpose(0, 1).contiguous()))
-        return self.fc(y)[..., 0], (h.transpose(0, 1), c.transpose(0, 1))
+        return y, (h.transpose(0, 1), c.transpose(0, 1))
 
-    def forward(self, x: Tensor, state: tuple[Tensor, Tensor], agent: Tensor | None = None):
-        """x (B, T, inputs) -> values (B, T), the state after the last step."""
-        return self.forward_projected(self.project(x), state, agent)
+    def head(self, y: Tensor) -> Tensor:
+        """The trunk's output (B, T, hidden) -> values (B, T, agents), or (B, T, 1) without agents."""
+        y = y[:, :, None]
+        if self.agent_embedding is not None:
+            y = y + self.agent_embedding.weight
+        return self.fc(y)[..., 0]
+
+    def forward(self, x: Tensor, state: tuple[Tensor, Tensor]) -> tuple[Tensor, tuple[Tensor, Tensor]]:
+        """x (B, T, inputs) -> values (B, T, agents or 1), the state after the last step."""
+        y, state = self.trunk(x, state)
+        return self.head(y), state
 
 
 def export_actor(actor: Actor, path, agent: int = 0) -> torch.jit.ScriptModule:

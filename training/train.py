@@ -26,12 +26,13 @@ workers (and the ValueNorm statistics, and the statistics logged), so all hold t
 synchronous data parallelism, as DD-PPO, over torch.distributed's gloo on loopback. Worker 0 logs,
 checkpoints (every worker's collector) and exports; the validation seeds are split between them.
 
-Critic input (docs/training.md): the paper's 367 global vector (hierarchy/centralised.py, built
-once per environment step) plus the agent's one-hot id for the BA and UA critics (CCA 367, BA 370,
-UA 377 at the benchmark). The id makes a shared critic's value that of the agent's own reward; its
-first layer is the global projection (once per step, shared by every agent) plus a per-agent vector.
-The id rather than the agent's own observation, because a time-limit or rollout-end bootstrap then
-needs only the final global state, which the environment reports, so every bootstrap is exact.
+Critic (docs/training.md): a trunk (FC, LSTM) on the paper's 367 global vector
+(hierarchy/centralised.py, built once per environment step), run once per environment at each step
+where the level decides, and a head giving each agent its value through its id (the BA and UA
+rewards are per agent). So its recurrent state is the environment's, and its sequences are each
+environment's track of critic steps, every agent's target at its own step. The id rather than the
+agent's own observation, because a time-limit or rollout-end bootstrap then needs only the final
+global state, which the environment reports, so every bootstrap is exact.
 """
 
 from __future__ import annotations
@@ -188,21 +189,22 @@ class LevelModels:
         self.actors = torch.nn.ModuleList(Actor(spec, a.hidden, a.layers, tuple(a.fc), a.channels, a.vector_hidden,
                                                 a.core, ids) for _ in range(n_actors))
         self.behaviour = copy.deepcopy(self.actors)  # theta_old, the policy that collects (Algorithm A1)
+        # a shared critic gives each agent its value through its id; independent critics (A4) one each
         self.per_agent_critics = cfg.critics == "per_agent" and n_agents > 1
-        n_critics = n_agents if self.per_agent_critics else 1
-        critic_ids = n_agents if n_agents > 1 and not self.per_agent_critics else 0
+        n_critics, critic_ids = (n_agents, 0) if self.per_agent_critics else (1, n_agents if n_agents > 1 else 0)
         self.critics = torch.nn.ModuleList(Critic(critic_inputs, c.hidden, c.layers, tuple(c.fc), critic_ids, c.core)
                                            for _ in range(n_critics))
-        self.actor_opt = torch.optim.Adam(self.actors.parameters(), lr=cfg.lr_actor, eps=1e-5)
-        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.lr_critic, eps=1e-5)
+        self.actor_opt = torch.optim.Adam(self.actors.parameters(), lr=cfg.lr_actor, eps=1e-5, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.lr_critic, eps=1e-5, fused=True)
         self.value_norm = ValueNorm() if cfg.value_norm else None
-        self.critic_size = critic_inputs + critic_ids
 
     def actor_state(self, n):
         return self.actors[0].initial_state(n)
 
     def critic_state(self, n):
-        return self.critics[0].initial_state(n)
+        """Zero (h, c), each (n, n_critics, layers, hidden): one per environment, not per agent."""
+        z = torch.zeros(n, len(self.critics), self.critics[0].layers, self.critics[0].hidden)
+        return z, z.clone()
 
     def run_actors(self, actors, obs, mask, state, agent):
         """Sequences (n, T, ...) through the right actor per row; state (h, c) of (n, layers, hidden)."""
@@ -217,22 +219,15 @@ class LevelModels:
             h, c = h.index_copy(0, i, hk), c.index_copy(0, i, ck)
         return logits, (h, c)
 
-    def run_critics(self, projected, state, agent):
-        """projected: per critic, (n, T, hidden) global projections (rows already gathered)."""
+    def run_critics(self, x, state):
+        """Each environment's global input (n, T, C) through the critic trunk(s) once -> values
+        (n, T, n_agents), one per agent; state (h, c) of (n, n_critics, layers, hidden)."""
         if not self.per_agent_critics:
-            return self.critics[0].forward_projected(projected[0], state, agent if self.n_agents > 1 else None)
-        values = projected[0].new_zeros(projected[0].shape[:2])
-        h, c = state[0].clone(), state[1].clone()
-        for k in torch.unique(agent).tolist():
-            i = (agent == k).nonzero()[:, 0]
-            vk, (hk, ck) = self.critics[k].forward_projected(projected[k][i], (state[0][i], state[1][i]))
-            values = values.index_copy(0, i, vk)
-            h, c = h.index_copy(0, i, hk), c.index_copy(0, i, ck)
-        return values, (h, c)
-
-    def project(self, critic_in: torch.Tensor) -> list:
-        """The critics' global projection of each environment's critic input, once per step."""
-        return [critic.project(critic_in) for critic in self.critics]
+            values, (h, c) = self.critics[0](x, (state[0][:, 0], state[1][:, 0]))
+            return values, (h[:, None], c[:, None])
+        out = [critic(x, (state[0][:, k], state[1][:, k])) for k, critic in enumerate(self.critics)]
+        return (torch.cat([v for v, _ in out], 2),
+                (torch.stack([h for _, (h, _) in out], 1), torch.stack([c for _, (_, c) in out], 1)))
 
     def to_value(self, normalised: np.ndarray) -> np.ndarray:
         return self.value_norm.denormalise(normalised) if self.value_norm else normalised
@@ -306,7 +301,7 @@ class Collector:
         self.n_agents = dict(self.venv.n_agents)
         self.actor_h = {lv: torch.zeros(B, n, *models[lv].actor_state(1)[0].shape[1:]) for lv, n in self.n_agents.items()}
         self.actor_c = {lv: torch.zeros_like(h) for lv, h in self.actor_h.items()}
-        self.critic_h = {lv: torch.zeros(B, n, *models[lv].critic_state(1)[0].shape[1:]) for lv, n in self.n_agents.items()}
+        self.critic_h = {lv: models[lv].critic_state(B)[0] for lv in self.n_agents}  # one per environment
         self.critic_c = {lv: torch.zeros_like(h) for lv, h in self.critic_h.items()}
         self.generator = torch.Generator().manual_seed(worker_seed(cfg.seed, team.rank))
         self.episode_return = {lv: np.zeros(B) for lv in self.venv.agent_levels}  # level reward, mean over its agents
@@ -318,16 +313,16 @@ class Collector:
         cfg, venv, B = self.cfg, self.venv, self.num_envs
         T = cfg.rollout_steps
         table = np.zeros((T, B, venv.critic_size), np.float32)
-        buf = {lv: _Buffer(T * B * n, models[lv], self.actor_h[lv].shape[2:], self.critic_h[lv].shape[2:])
-               for lv, n in self.n_agents.items()}
+        buf = {lv: _Buffer(T * B * n, models[lv]) for lv, n in self.n_agents.items()}
+        critic_buf = {lv: _CriticSteps() for lv in self.n_agents}
         pending = {lv: np.full((B, n), -1, np.int64) for lv, n in self.n_agents.items()}
         since = {lv: np.zeros((B, n), np.int64) for lv, n in self.n_agents.items()}
+        # per environment, the critic steps since its sequence opened; 0: the next one opens one
+        since_critic = {lv: np.zeros(B, np.int64) for lv in self.n_agents}
         stats = {"episodes": 0, "J": [], "return": {lv: [] for lv in venv.agent_levels}, "terminated": 0}
         for step in range(T):
             critic_in = torch.from_numpy(venv.critic_inputs().astype(np.float32))  # once per step, all levels
             table[step] = critic_in.numpy()
-            with torch.no_grad():
-                projected = {lv: models[lv].project(critic_in) for lv in venv.agent_levels}
             for lv in venv.agent_levels:
                 m, rows = models[lv], venv.observe(lv)
                 actions = np.full((len(rows.env), m.heads.count), -1, np.int64)
@@ -335,15 +330,19 @@ class Collector:
                 if live.size:
                     e, a = rows.env[live], rows.agent[live]
                     et, at = torch.from_numpy(e), torch.from_numpy(a)
+                    # the critic trunk once per environment where the level decides, a value per agent
+                    envs, row_env = np.unique(e, return_inverse=True)
+                    envs_t = torch.from_numpy(envs)
                     obs = torch.from_numpy(rows.obs[live])[:, None]
                     mask = torch.from_numpy(rows.mask[live])[:, None]
                     with torch.no_grad():
                         h0, c0 = self.actor_h[lv][et, at], self.actor_c[lv][et, at]
                         logits, (h1, c1) = m.run_actors(m.behaviour, obs, mask, (h0, c0), at)
                         act, logp = m.heads.sample(logits[:, 0], mask[:, 0], generator=self.generator)
-                        ch0, cc0 = self.critic_h[lv][et, at], self.critic_c[lv][et, at]
-                        v, (ch1, cc1) = m.run_critics([p[et][:, None] for p in projected[lv]], (ch0, cc0), at)
-                    value = m.to_value(v[:, 0].numpy().astype(np.float64))
+                        ch0, cc0 = self.critic_h[lv][envs_t], self.critic_c[lv][envs_t]
+                        v_env, (ch1, cc1) = m.run_critics(critic_in[envs_t][:, None], (ch0, cc0))
+                    v = v_env[torch.from_numpy(row_env), 0, at].numpy()  # each deciding agent's (normalised) value
+                    value = m.to_value(v.astype(np.float64))
                     # close each agent's previous transition at this decision
                     prev = pending[lv][e, a]
                     closes = prev >= 0
@@ -353,18 +352,21 @@ class Collector:
                     # a sequence starts at the agent's first decision of the rollout or the episode, or every seq_len
                     starts = (prev < 0) | rows.first[live] | (since[lv][e, a] >= cfg.seq_len)
                     since[lv][e, a] = np.where(starts, 1, since[lv][e, a] + 1)
-                    idx = b.add(e, a, step * B + e, rows.obs[live], rows.mask[live], act.numpy(), logp.numpy(), value,
-                                v[:, 0].numpy(), starts, (h0, c0), (ch0, cc0), rows.first[live])
+                    critic_starts = (since_critic[lv][envs] == 0) | (since_critic[lv][envs] >= cfg.seq_len)
+                    since_critic[lv][envs] = np.where(critic_starts, 1, since_critic[lv][envs] + 1)
+                    critic_step = critic_buf[lv].add(envs, step * B + envs, critic_starts, (ch0, cc0))
+                    idx = b.add(e, a, critic_step[row_env], rows.obs[live], rows.mask[live], act.numpy(), logp.numpy(),
+                                value, v, starts, (h0, c0), rows.first[live])
                     pending[lv][e, a] = idx
                     self.actor_h[lv][et, at], self.actor_c[lv][et, at] = h1, c1
-                    self.critic_h[lv][et, at], self.critic_c[lv][et, at] = ch1, cc1
+                    self.critic_h[lv][envs_t], self.critic_c[lv][envs_t] = ch1, cc1
                     actions[live] = act.numpy()
                 venv.act(lv, actions)  # the last level's act (UA, or flat) steps the simulator
             self.env_steps += B
             for lv in venv.agent_levels:
                 self.episode_return[lv] += venv.rewards[lv].mean(axis=1)
             for end in venv.finished:
-                self._end_episode(end, models, buf, pending, stats)
+                self._end_episode(end, models, buf, pending, since_critic, stats)
         # the rollout's end: every open transition bootstrapped from the state reached (exact, see the docstring)
         critic_in = torch.from_numpy(venv.critic_inputs().astype(np.float32))
         for lv in venv.agent_levels:
@@ -373,18 +375,21 @@ class Collector:
                 value = self._bootstrap(models[lv], lv, critic_in[e], e, a)
                 elapsed = venv.t[e] - venv.last[lv][e, a]
                 buf[lv].close(pending[lv][e, a], venv.acc[lv][e, a], elapsed, value, terminated=False, continues=False)
-        return {lv: b.finish() for lv, b in buf.items()}, table.reshape(T * B, -1), stats
+        return ({lv: {**b.finish(), "critic": critic_buf[lv].finish()} for lv, b in buf.items()},
+                table.reshape(T * B, -1), stats)
 
     def _bootstrap(self, m: LevelModels, lv: str, critic_in: torch.Tensor, e: np.ndarray, a: np.ndarray) -> np.ndarray:
         """The critic's value of a state that ends a transition without a decision (time limit,
-        rollout end), one step on from each agent's critic state; the state itself is not advanced."""
-        et, at = torch.from_numpy(e), torch.from_numpy(a)
+        rollout end): critic_in (n, C) the final global input of row i's environment e[i], one
+        trunk step from each environment's state (not advanced), agent a[i]'s value."""
+        envs, first, row_env = np.unique(e, return_index=True, return_inverse=True)
+        envs_t = torch.from_numpy(envs)
         with torch.no_grad():
-            v, _ = m.run_critics([p[:, None] for p in m.project(critic_in)],
-                                 (self.critic_h[lv][et, at], self.critic_c[lv][et, at]), at)
-        return m.to_value(v[:, 0].numpy().astype(np.float64))
+            v, _ = m.run_critics(critic_in[torch.from_numpy(first)][:, None],
+                                 (self.critic_h[lv][envs_t], self.critic_c[lv][envs_t]))
+        return m.to_value(v[torch.from_numpy(row_env), 0, torch.from_numpy(a)].numpy().astype(np.float64))
 
-    def _end_episode(self, end, models, buf, pending, stats) -> None:
+    def _end_episode(self, end, models, buf, pending, since_critic, stats) -> None:
         b = end.env
         stats["episodes"] += 1
         stats["terminated"] += int(end.terminated)
@@ -403,6 +408,7 @@ class Collector:
                 buf[lv].close(pending[lv][b, agents], end.reward[lv][agents], end.elapsed[lv][agents], value,
                               terminated=end.terminated, continues=False)
             pending[lv][b] = -1
+            since_critic[lv][b] = 0
             for s in (self.actor_h, self.actor_c, self.critic_h, self.critic_c):
                 s[lv][b] = 0.0  # recurrent state reset at the episode's end
 
@@ -411,23 +417,22 @@ class _Buffer:
     """One level's transitions of a rollout, in the order they were taken, with the recurrent
     states stored at sequence starts only."""
 
-    def __init__(self, capacity: int, m: LevelModels, actor_shape, critic_shape):
+    def __init__(self, capacity: int, m: LevelModels):
         self.n = 0
         self.cap = capacity
         self.f = {k: np.zeros(capacity, t) for k, t in (
-            ("env", np.int64), ("agent", np.int64), ("table_row", np.int64), ("logp", np.float32), ("value", np.float64),
+            ("env", np.int64), ("agent", np.int64), ("critic_step", np.int64), ("logp", np.float32), ("value", np.float64),
             ("value_norm", np.float32), ("starts", bool), ("reward", np.float64), ("elapsed", np.int64),
             ("next_value", np.float64), ("terminated", bool), ("continues", bool), ("closed", bool),
             ("first", bool))}
         self.obs, self.mask, self.action = [], [], []
-        self.states: list = []  # (index, actor h, actor c, critic h, critic c) of each sequence start
+        self.states: list = []  # (index, actor h, actor c) of each sequence start
 
-    def add(self, env, agent, table_row, obs, mask, action, logp, value, value_norm, starts, actor_state, critic_state,
-            first):
+    def add(self, env, agent, critic_step, obs, mask, action, logp, value, value_norm, starts, actor_state, first):
         k = len(env)
         idx = np.arange(self.n, self.n + k)
         f = self.f
-        f["env"][idx], f["agent"][idx], f["table_row"][idx] = env, agent, table_row  # the row of the critic-input table
+        f["env"][idx], f["agent"][idx], f["critic_step"][idx] = env, agent, critic_step  # where its value target sits
         f["logp"][idx], f["value"][idx], f["value_norm"][idx], f["starts"][idx] = logp, value, value_norm, starts
         f["first"][idx] = first
         self.obs.append(obs)
@@ -435,7 +440,7 @@ class _Buffer:
         self.action.append(action)
         s = np.flatnonzero(starts)
         if s.size:
-            self.states.append((idx[s], actor_state[0][s], actor_state[1][s], critic_state[0][s], critic_state[1][s]))
+            self.states.append((idx[s], actor_state[0][s], actor_state[1][s]))
         self.n += k
         return idx
 
@@ -451,14 +456,45 @@ class _Buffer:
             out["obs"], out["mask"], out["action"] = (np.concatenate(x) for x in (self.obs, self.mask, self.action))
             idx = np.concatenate([s[0] for s in self.states])
             out["state_index"] = idx
-            out["states"] = [torch.cat([s[j] for s in self.states]) for j in range(1, 5)]
+            out["states"] = [torch.cat([s[j] for s in self.states]) for j in range(1, 3)]
         return out
+
+
+class _CriticSteps:
+    """One level's critic steps of a rollout: each environment at each step where some of the
+    level's agents decide (one trunk step, whatever the number of agents), with the trunk's state
+    stored at sequence starts."""
+
+    def __init__(self):
+        self.n = 0
+        self.env, self.table_row, self.starts = [], [], []
+        self.states: list = []  # (index, critic h, critic c) of each sequence start
+
+    def add(self, env, table_row, starts, state) -> np.ndarray:
+        idx = np.arange(self.n, self.n + len(env))
+        self.env.append(env)
+        self.table_row.append(table_row)  # the row of the critic-input table
+        self.starts.append(starts)
+        s = np.flatnonzero(starts)
+        if s.size:
+            self.states.append((idx[s], state[0][s], state[1][s]))
+        self.n += len(env)
+        return idx
+
+    def finish(self) -> dict:
+        if not self.n:
+            return {"env": np.zeros(0, np.int64)}
+        return {"env": np.concatenate(self.env), "table_row": np.concatenate(self.table_row),
+                "starts": np.concatenate(self.starts), "state_index": np.concatenate([s[0] for s in self.states]),
+                "states": [torch.cat([s[j] for s in self.states]) for j in (1, 2)]}
 
 
 # ====================================================================================== update
 def make_sequences(tr: dict, cfg: TrainConfig, m: LevelModels, reward_clip: float | None,
                    team: Team = SOLO) -> dict | None:
-    """GAE per track, then the tracks cut into padded sequences (n_seq, seq_len, ...)."""
+    """GAE per track, then the tracks cut into padded sequences (n_seq, seq_len, ...); and the
+    critic's sequences (`critic_*`): each environment's track of critic steps cut the same way,
+    with every agent's value target at its own step (n_critic_seq, seq_len, n_agents)."""
     n = len(tr["env"])
     if n == 0:
         if m.value_norm:
@@ -491,11 +527,9 @@ def make_sequences(tr: dict, cfg: TrainConfig, m: LevelModels, reward_clip: floa
     choice = padded(m.heads.has_choice(tr["mask"]), False)
     seq = {"obs": padded(tr["obs"]), "mask": padded(tr["mask"], False), "action": padded(tr["action"], -1),
            "logp_old": padded(tr["logp"]), "valid": valid, "choice": choice,
-           "table_index": padded(tr["table_row"]),
            "value_old": padded(tr["value"]), "returns": padded(ret, sorted_already=True),
            "adv_raw": padded(adv, sorted_already=True)}  # GAE ran on the track-ordered entries
     seq["adv"] = normalise_advantages(seq["adv_raw"], choice)
-    seq["target"] = m.value_norm.normalise(seq["returns"]) if m.value_norm else seq["returns"]
     first = np.flatnonzero(pos == 0)  # the sorted position of each sequence's first decision
     seq["agent"] = tr["agent"][order][first]
     seq["episode_first"] = padded(tr["first"], False)
@@ -505,8 +539,34 @@ def make_sequences(tr: dict, cfg: TrainConfig, m: LevelModels, reward_clip: floa
     pick = where[order[first]]
     if (pick < 0).any():
         raise AssertionError("a sequence start without a stored recurrent state")
-    seq["actor_h"], seq["actor_c"], seq["critic_h"], seq["critic_c"] = (s[torch.from_numpy(pick)] for s in tr["states"])
+    seq["actor_h"], seq["actor_c"] = (s[torch.from_numpy(pick)] for s in tr["states"])
     seq["priority"] = np.abs(seq["adv_raw"]).sum(1) / valid.sum(1)
+
+    cr = tr["critic"]
+    corder = np.argsort(cr["env"], kind="stable")  # each environment's critic steps in time order
+    cchunk, cpos = chunk_positions(cr["env"][corder], cr["starts"][corder])
+    n_cseq = int(cchunk.max()) + 1
+    if cpos.max() >= L:
+        raise AssertionError("a critic sequence longer than seq_len")
+    sorted_at = np.empty(len(corder), np.int64)
+    sorted_at[corder] = np.arange(len(corder))
+    k = sorted_at[tr["critic_step"][order]]  # each decision's critic step, in track order
+    cs, cp, agent = cchunk[k], cpos[k], tr["agent"][order]
+    seq["critic_table_index"] = np.zeros((n_cseq, L), np.int64)
+    seq["critic_table_index"][cchunk, cpos] = cr["table_row"][corder]
+    seq["critic_target"] = np.zeros((n_cseq, L, m.n_agents), np.float32)
+    seq["critic_target"][cs, cp, agent] = m.value_norm.normalise(ret) if m.value_norm else ret
+    seq["critic_valid"] = np.zeros((n_cseq, L, m.n_agents), bool)
+    seq["critic_valid"][cs, cp, agent] = True
+    seq["critic_value_old"] = np.zeros((n_cseq, L, m.n_agents), np.float32)  # as collected (normalised)
+    seq["critic_value_old"][cs, cp, agent] = tr["value_norm"][order]
+    where = np.full(len(corder), -1, np.int64)
+    where[cr["state_index"]] = np.arange(len(cr["state_index"]))
+    pick = where[corder[cpos == 0]]
+    if (pick < 0).any():
+        raise AssertionError("a critic sequence start without a stored recurrent state")
+    seq["critic_h"], seq["critic_c"] = (s[torch.from_numpy(pick)] for s in cr["states"])
+    seq["critic_priority"] = np.bincount(cs, np.abs(adv), n_cseq) / np.bincount(cs, minlength=n_cseq)
     return seq
 
 
@@ -525,6 +585,8 @@ def update_level(m: LevelModels, seq: dict | None, table: torch.Tensor, cfg: Tra
         t = {k: (torch.from_numpy(v) if isinstance(v, np.ndarray) else v) for k, v in seq.items()}
         per_batch = max(1, math.ceil(t["obs"].shape[0] / cfg.num_minibatches))
         priority = t["priority"].double() + 1e-8
+        critic_per_batch = max(1, math.ceil(t["critic_h"].shape[0] / cfg.num_minibatches))
+        critic_priority = t["critic_priority"].double() + 1e-8
     for _ in range(cfg.epochs):
         for _ in range(cfg.num_minibatches):
             m.actor_opt.zero_grad()
@@ -544,10 +606,12 @@ def update_level(m: LevelModels, seq: dict | None, table: torch.Tensor, cfg: Tra
             m.actor_opt.step()
 
             m.critic_opt.zero_grad()
-            if seq is not None:
-                rows = table[t["table_index"][i]]  # (mb, L, C): the global critic input, built once per env step
-                values, _ = m.run_critics(m.project(rows), (t["critic_h"][i], t["critic_c"][i]), t["agent"][i])
-                value_loss = (((values - t["target"][i].float()) ** 2) * valid).sum() / valid.sum().clamp(min=1)
+            if seq is not None:  # mini-batches of environment tracks, by their decisions' mean |advantage|
+                j = torch.multinomial(critic_priority, critic_per_batch, replacement=True, generator=generator)
+                rows = table[t["critic_table_index"][j]]  # (mb, L, C): the global critic input, built once per env step
+                values, _ = m.run_critics(rows, (t["critic_h"][j], t["critic_c"][j]))  # (mb, L, n_agents)
+                weight = t["critic_valid"][j].float()
+                value_loss = (((values - t["critic_target"][j]) ** 2) * weight).sum() / weight.sum().clamp(min=1)
                 value_loss.backward()
             team.average_gradients(m.critics.parameters())
             torch.nn.utils.clip_grad_norm_(m.critics.parameters(), cfg.max_grad_norm)
