@@ -23,9 +23,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
-import yaml  # noqa: E402
 
-from training.config import load_config  # noqa: E402
+from training.config import TrainConfigError, load_config, parse_overrides  # noqa: E402
 from training.train import train  # noqa: E402
 
 
@@ -37,20 +36,13 @@ def main(argv=None) -> int:
                    help="comma-separated worker counts to run side by side (default: the config's)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=YAML")
     args = p.parse_args(argv)
-    override = {"total_updates": args.updates, "validation": {"every_updates": 10**6}}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        value = yaml.safe_load(value)
-        try:
-            value = float(value) if isinstance(value, str) else value
-        except ValueError:
-            pass
-        override[key] = value
-    counts = args.workers
-    rates = []
-    for workers in counts:
-        cfg = load_config(args.config, **override, **({"workers": workers} if workers else {}))
-        rates.append(run(cfg))
+    try:
+        override = {"total_updates": args.updates, "validation": {"every_updates": 10**6}, **parse_overrides(args.set)}
+        counts = args.workers
+        configs = [load_config(args.config, **override, **({"workers": w} if w else {})) for w in counts]
+    except TrainConfigError as e:
+        p.error(str(e))
+    rates = [run(cfg) for cfg in configs]
     if len(rates) > 1:
         print("overall env-steps/s against " + f"{counts[0]} worker(s): " + ", ".join(
             f"{w} workers {r:.0f} ({r / rates[0]:.2f}x)" for w, r in zip(counts, rates)))

@@ -248,7 +248,7 @@ class FlatVecEnv:
     environment plays exactly as the PettingZoo view does for the same seed and actions
     (tests/test_flat_env.py). The shared critic's input is the global state (the CCA's
     observation of the true world, as the hierarchy's critic reads it) plus every UAV's last action
-    one-hot (the commands in force), plus the agent's one-hot id in the trainer."""
+    one-hot (the commands in force); the trainer's critic head adds the agent's id."""
 
     agent_levels = ("flat",)
 

@@ -18,7 +18,7 @@ from hierarchy.agent import Turn, select  # noqa: E402
 from hierarchy.config import load_levels  # noqa: E402
 from hierarchy.obs_spec import level_specs  # noqa: E402
 from simkit import scenario as user_scenario  # noqa: E402
-from training.config import TrainConfigError, from_dict, load_config, to_dict  # noqa: E402
+from training.config import TrainConfigError, from_dict, load_config, parse_overrides, to_dict  # noqa: E402
 from training.export import export_run  # noqa: E402
 from training.ppo import Heads, chunk_positions, gae, normalise_advantages, ppo_policy_loss  # noqa: E402
 from training.train import Collector, build_models, levels_for, make_sequences, scenario_for, train  # noqa: E402
@@ -230,6 +230,14 @@ def test_config_errors_name_the_field():
         tiny_config(num_minibatchs=3)
     with pytest.raises(TrainConfigError, match="validation.seeds"):
         tiny_config(validation={"seeds": [0, 19]})  # evaluation seeds are never validation seeds
+
+
+def test_set_overrides_read_yaml_and_name_a_malformed_item():
+    assert parse_overrides(["lr_actor=3e-3", "workers=2", "actor={hidden: 64}", "reward_clip={}"]) == {
+        "lr_actor": 0.003, "workers": 2, "actor": {"hidden": 64}, "reward_clip": {}}
+    assert load_config("smoke.yaml", **parse_overrides(["actor={hidden: 64}"])).actor.layers == 1  # key by key
+    with pytest.raises(TrainConfigError, match="'lr_actor 3e-3'.*FIELD=YAML"):
+        parse_overrides(["lr_actor 3e-3"])
 
 
 # ---------------------------------------------------------------------------------- export

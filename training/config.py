@@ -105,6 +105,22 @@ def _read(path: Path) -> dict:
     return _merge(_read(path.parent / parent), raw) if parent else raw
 
 
+def parse_overrides(items: list[str]) -> dict:
+    """`--set FIELD=YAML` items -> {field: value} for `load_config` (a mapping value overrides key by key)."""
+    override = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not eq or not key:
+            raise TrainConfigError(f"--set {item!r}: expected FIELD=YAML, e.g. --set lr_actor=1e-3")
+        value = yaml.safe_load(value)
+        try:  # YAML 1.1 reads 3e-3 as a string
+            value = float(value) if isinstance(value, str) else value
+        except ValueError:
+            pass
+        override[key] = value
+    return override
+
+
 def load_config(path, **override) -> TrainConfig:
     path = Path(path)
     if not path.is_file() and (CONFIGS / path.name).is_file():

@@ -64,7 +64,7 @@ from hierarchy.flat_env import FlatVecEnv, flat_critic_size
 from hierarchy.obs_spec import level_specs
 from hierarchy.vec_env import HierarchyVecEnv
 from sim_node.scenario import load_scenario
-from training.config import TrainConfig, load_config, to_dict
+from training.config import TrainConfig, TrainConfigError, load_config, parse_overrides, to_dict
 from training.networks import Actor, Critic
 from training.ppo import (Heads, ValueNorm, chunk_positions, explained_variance, gae, local_moments,
                           normalise_advantages, ppo_policy_loss)
@@ -313,7 +313,7 @@ class Collector:
         cfg, venv, B = self.cfg, self.venv, self.num_envs
         T = cfg.rollout_steps
         table = np.zeros((T, B, venv.critic_size), np.float32)
-        buf = {lv: _Buffer(T * B * n, models[lv]) for lv, n in self.n_agents.items()}
+        buf = {lv: _Buffer(T * B * n) for lv, n in self.n_agents.items()}
         critic_buf = {lv: _CriticSteps() for lv in self.n_agents}
         pending = {lv: np.full((B, n), -1, np.int64) for lv, n in self.n_agents.items()}
         since = {lv: np.zeros((B, n), np.int64) for lv, n in self.n_agents.items()}
@@ -417,7 +417,7 @@ class _Buffer:
     """One level's transitions of a rollout, in the order they were taken, with the recurrent
     states stored at sequence starts only."""
 
-    def __init__(self, capacity: int, m: LevelModels):
+    def __init__(self, capacity: int):
         self.n = 0
         self.cap = capacity
         self.f = {k: np.zeros(capacity, t) for k, t in (
@@ -890,18 +890,13 @@ def main(argv=None) -> int:
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=YAML", help="override a config field")
     args = p.parse_args(argv)
-    override = {}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        value = yaml.safe_load(value)
-        try:  # YAML 1.1 reads 3e-3 as a string
-            value = float(value) if isinstance(value, str) else value
-        except ValueError:
-            pass
-        override[key] = value
-    cfg = load_config(args.config, **override)
-    if args.resume and (Path(args.out) / "config.yaml").exists():  # the run's own config, with any --set on top
-        cfg = load_config(Path(args.out) / "config.yaml", **override)
+    try:
+        override = parse_overrides(args.set)
+        cfg = load_config(args.config, **override)
+        if args.resume and (Path(args.out) / "config.yaml").exists():  # the run's own config, with any --set on top
+            cfg = load_config(Path(args.out) / "config.yaml", **override)
+    except TrainConfigError as e:
+        p.error(str(e))
     train(cfg, args.out, resume=args.resume, quiet=args.quiet, export=not args.no_export)
     return 0
 
