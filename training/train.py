@@ -533,13 +533,7 @@ def make_sequences(tr: dict, cfg: TrainConfig, m: LevelModels, reward_clip: floa
     first = np.flatnonzero(pos == 0)  # the sorted position of each sequence's first decision
     seq["agent"] = tr["agent"][order][first]
     seq["episode_first"] = padded(tr["first"], False)
-    # the recurrent states stored at the sequence starts, in sequence order
-    where = np.full(n, -1, np.int64)
-    where[tr["state_index"]] = np.arange(len(tr["state_index"]))
-    pick = where[order[first]]
-    if (pick < 0).any():
-        raise AssertionError("a sequence start without a stored recurrent state")
-    seq["actor_h"], seq["actor_c"] = (s[torch.from_numpy(pick)] for s in tr["states"])
+    seq["actor_h"], seq["actor_c"] = _stored_states(tr, order[first], "")
     seq["priority"] = np.abs(seq["adv_raw"]).sum(1) / valid.sum(1)
 
     cr = tr["critic"]
@@ -560,14 +554,20 @@ def make_sequences(tr: dict, cfg: TrainConfig, m: LevelModels, reward_clip: floa
     seq["critic_valid"][cs, cp, agent] = True
     seq["critic_value_old"] = np.zeros((n_cseq, L, m.n_agents), np.float32)  # as collected (normalised)
     seq["critic_value_old"][cs, cp, agent] = tr["value_norm"][order]
-    where = np.full(len(corder), -1, np.int64)
-    where[cr["state_index"]] = np.arange(len(cr["state_index"]))
-    pick = where[corder[cpos == 0]]
-    if (pick < 0).any():
-        raise AssertionError("a critic sequence start without a stored recurrent state")
-    seq["critic_h"], seq["critic_c"] = (s[torch.from_numpy(pick)] for s in cr["states"])
+    seq["critic_h"], seq["critic_c"] = _stored_states(cr, corder[cpos == 0], "critic ")
     seq["critic_priority"] = np.bincount(cs, np.abs(adv), n_cseq) / np.bincount(cs, minlength=n_cseq)
     return seq
+
+
+def _stored_states(part: dict, rows: np.ndarray, what: str) -> list:
+    """The recurrent states a buffer (`_Buffer` or `_CriticSteps`) stored at the sequence starts
+    `rows` (its entry indices), in that order."""
+    where = np.full(len(part["env"]), -1, np.int64)
+    where[part["state_index"]] = np.arange(len(part["state_index"]))
+    pick = where[rows]
+    if (pick < 0).any():
+        raise AssertionError(f"a {what}sequence start without a stored recurrent state")
+    return [s[torch.from_numpy(pick)] for s in part["states"]]
 
 
 def lr_at(cfg: TrainConfig, update: int, start: float) -> float:
