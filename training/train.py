@@ -45,7 +45,6 @@ import math
 import os
 import pickle
 import socket
-import subprocess
 import sys
 import time
 from pathlib import Path
