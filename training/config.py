@@ -73,6 +73,11 @@ class TrainConfig(_S):
     critics: str = "shared"                 # "shared" per level (paper §4.2) or "per_agent" (A4)
     alpha: float | None = None              # override levels.yaml rewards.ba.alpha (A5: 0)
     trained_levels: tuple[str, ...] = ("cca", "ba", "ua")
+    # kickstarting (Schmitt et al. 2018, arXiv:1803.03835): the actor loss adds kickstart_coef x the
+    # cross-entropy to the scripted hierarchy's action on the learner's own states (DAgger-style
+    # labels), the weight falling linearly to 0 over kickstart_updates. Not in the paper; 0: plain PPO
+    kickstart_coef: float = 0.0
+    kickstart_updates: int = 0
     actor: ActorConfig = ActorConfig()
     critic: CriticConfig = CriticConfig()
     validation: ValidationConfig = ValidationConfig()
@@ -151,6 +156,11 @@ def from_dict(raw: dict, where: str = "config") -> TrainConfig:
     for core, field in ((cfg.actor.core, "actor.core"), (cfg.critic.core, "critic.core")):
         if core not in ("lstm", "mlp"):
             raise TrainConfigError(f"{where}: field `{field}` is {core!r}, expected 'lstm' or 'mlp'")
+    if cfg.kickstart_coef < 0 or cfg.kickstart_updates < 0:
+        raise TrainConfigError(f"{where}: fields `kickstart_coef` and `kickstart_updates` must be >= 0")
+    if cfg.kickstart_coef > 0 and (cfg.kickstart_updates == 0 or cfg.hierarchy != "hmappo"):
+        raise TrainConfigError(f"{where}: field `kickstart_coef` needs `kickstart_updates` > 0 and hierarchy hmappo "
+                               f"(the teacher is the scripted hierarchy; Flat MAPPO has none)")
     known = policy_levels(cfg)
     for lv in (*cfg.trained_levels, *cfg.reward_clip):
         if lv not in known:

@@ -70,6 +70,18 @@ class Heads:
         joint = (picked * applies).sum(-1)
         return torch.where(applies, actions, torch.full_like(actions, -1)), joint
 
+    def rule_actions(self, logits: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        """A scripted rule's actions (n, H) from its logits (0 on its pick, -1e9 elsewhere; hierarchy/
+        runner.py::ScriptedPolicy): the pick on every head where it picked a feasible entry, else -1
+        (the rule has nothing there, or the head does not apply)."""
+        z, m = torch.as_tensor(logits)[..., self.index], torch.as_tensor(mask)[..., self.index] & ~self.pad
+        picked = (z > -1e8) & m
+        actions = torch.where(picked.any(-1), picked.float().argmax(-1), -1)
+        if self.condition is not None:  # the conditional head counts only after its parent's action
+            k, parent, value = self.condition
+            actions[..., k] = torch.where(actions[..., parent] == value, actions[..., k], -1)
+        return actions.numpy()
+
     def log_prob_entropy(self, logits: Tensor, mask: Tensor, actions: Tensor) -> tuple[Tensor, Tensor]:
         """Joint log-prob of stored actions (..., H) and the joint entropy (the conditional head's
         entropy weighted by the probability that it applies)."""

@@ -61,6 +61,7 @@ import yaml
 from hierarchy.config import load_levels
 from hierarchy.flat_env import FlatVecEnv, flat_critic_size
 from hierarchy.obs_spec import level_specs
+from hierarchy.runner import ScriptedPolicy
 from hierarchy.vec_env import HierarchyVecEnv
 from sim_node.scenario import load_scenario
 from training.config import TrainConfig, TrainConfigError, load_config, parse_overrides, to_dict
@@ -306,9 +307,10 @@ class Collector:
         self.episode_return = {lv: np.zeros(B) for lv in self.venv.agent_levels}  # level reward, mean over its agents
         self.env_steps = 0
 
-    def collect(self, models: dict) -> tuple[dict, np.ndarray, dict]:
+    def collect(self, models: dict, teachers: dict | None = None) -> tuple[dict, np.ndarray, dict]:
         """One rollout. Returns per level the transitions (dict of arrays), the critic-input table
-        (steps * B, C) and episode statistics."""
+        (steps * B, C) and episode statistics. With `teachers` (a scripted policy per level,
+        kickstarting), each decision also stores the teacher's action on the same observation."""
         cfg, venv, B = self.cfg, self.venv, self.num_envs
         T = cfg.rollout_steps
         table = np.zeros((T, B, venv.critic_size), np.float32)
@@ -360,6 +362,9 @@ class Collector:
                     self.actor_h[lv][et, at], self.actor_c[lv][et, at] = h1, c1
                     self.critic_h[lv][envs_t], self.critic_c[lv][envs_t] = ch1, cc1
                     actions[live] = act.numpy()
+                    if teachers:
+                        b.teacher[-1] = m.heads.rule_actions(teachers[lv](rows.obs[live], rows.mask[live], None)[0],
+                                                             rows.mask[live])
                 venv.act(lv, actions)  # the last level's act (UA, or flat) steps the simulator
             self.env_steps += B
             for lv in venv.agent_levels:
@@ -425,6 +430,7 @@ class _Buffer:
             ("next_value", np.float64), ("terminated", bool), ("continues", bool), ("closed", bool),
             ("first", bool))}
         self.obs, self.mask, self.action = [], [], []
+        self.teacher: list = []  # the scripted teacher's actions (kickstarting), -1: none
         self.states: list = []  # (index, actor h, actor c) of each sequence start
 
     def add(self, env, agent, critic_step, obs, mask, action, logp, value, value_norm, starts, actor_state, first):
@@ -437,6 +443,7 @@ class _Buffer:
         self.obs.append(obs)
         self.mask.append(mask)
         self.action.append(action)
+        self.teacher.append(np.full_like(action, -1))
         s = np.flatnonzero(starts)
         if s.size:
             self.states.append((idx[s], actor_state[0][s], actor_state[1][s]))
@@ -452,7 +459,8 @@ class _Buffer:
         n = self.n
         out = {k: v[:n] for k, v in self.f.items()}
         if n:
-            out["obs"], out["mask"], out["action"] = (np.concatenate(x) for x in (self.obs, self.mask, self.action))
+            out["obs"], out["mask"], out["action"], out["teacher"] = (
+                np.concatenate(x) for x in (self.obs, self.mask, self.action, self.teacher))
             idx = np.concatenate([s[0] for s in self.states])
             out["state_index"] = idx
             out["states"] = [torch.cat([s[j] for s in self.states]) for j in range(1, 3)]
@@ -525,6 +533,7 @@ def make_sequences(tr: dict, cfg: TrainConfig, m: LevelModels, reward_clip: floa
     # a decision with one feasible action has log-prob 0 whatever the weights: no policy sample
     choice = padded(m.heads.has_choice(tr["mask"]), False)
     seq = {"obs": padded(tr["obs"]), "mask": padded(tr["mask"], False), "action": padded(tr["action"], -1),
+           "teacher": padded(tr["teacher"], -1),
            "logp_old": padded(tr["logp"]), "valid": valid, "choice": choice,
            "value_old": padded(tr["value"]), "returns": padded(ret, sorted_already=True),
            "adv_raw": padded(adv, sorted_already=True)}  # GAE ran on the track-ordered entries
@@ -569,17 +578,25 @@ def _stored_states(part: dict, rows: np.ndarray, what: str) -> list:
     return [s[torch.from_numpy(pick)] for s in part["states"]]
 
 
+def kickstart_at(cfg: TrainConfig, update: int) -> float:
+    """The kickstarting weight at an update: kickstart_coef falling linearly to 0 over kickstart_updates."""
+    return cfg.kickstart_coef * max(0.0, 1.0 - update / cfg.kickstart_updates) if cfg.kickstart_updates else 0.0
+
+
 def lr_at(cfg: TrainConfig, update: int, start: float) -> float:
     """Cosine from `start` to `lr_final` over total_updates (paper §5.2)."""
     return cfg.lr_final + 0.5 * (start - cfg.lr_final) * (1 + math.cos(math.pi * min(update, cfg.total_updates) / cfg.total_updates))
 
 
 def update_level(m: LevelModels, seq: dict | None, table: torch.Tensor, cfg: TrainConfig, generator: torch.Generator,
-                 team: Team = SOLO) -> dict:
+                 team: Team = SOLO, kick: float = 0.0) -> dict:
     """`epochs` x `num_minibatches` PPO steps on one level's sequences; returns mean statistics.
     A worker with no sequences of the level (`seq` None) still takes every step with the others'
-    averaged gradients, so the workers' weights stay the same."""
+    averaged gradients, so the workers' weights stay the same. `kick` > 0 adds that weight of the
+    cross-entropy to the teacher's stored actions (kickstarting)."""
     logs = {"policy_loss": [], "value_loss": [], "entropy": [], "clip_frac": [], "approx_kl": []}
+    if kick:
+        logs.update(kickstart_loss=[], teacher_agreement=[])
     if seq is not None:
         t = {k: (torch.from_numpy(v) if isinstance(v, np.ndarray) else v) for k, v in seq.items()}
         per_batch = max(1, math.ceil(t["obs"].shape[0] / cfg.num_minibatches))
@@ -599,7 +616,18 @@ def update_level(m: LevelModels, seq: dict | None, table: torch.Tensor, cfg: Tra
                 pg_loss, clip_frac, approx_kl = ppo_policy_loss(logp, t["logp_old"][i], t["adv"][i].float(), choice,
                                                                 cfg.clip)
                 entropy_mean = (entropy * choice).sum() / choice.sum().clamp(min=1)
-                (pg_loss - cfg.entropy_coef * entropy_mean).backward()
+                loss = pg_loss - cfg.entropy_coef * entropy_mean
+                if kick:  # the learner's own states, labelled by the teacher
+                    teacher = t["teacher"][i]
+                    logp_teacher, _ = m.heads.log_prob_entropy(logits, t["mask"][i], teacher)
+                    taught = choice * (teacher >= 0).any(-1).float()
+                    kick_loss = -(logp_teacher * taught).sum() / taught.sum().clamp(min=1)
+                    loss = loss + kick * kick_loss
+                    greedy, _ = m.heads.sample(logits.detach(), t["mask"][i], greedy=True)
+                    agree = (greedy == teacher).all(-1).float()
+                    logs["kickstart_loss"].append(float(kick_loss.detach()))
+                    logs["teacher_agreement"].append(float((agree * taught).sum() / taught.sum().clamp(min=1)))
+                loss.backward()
             team.average_gradients(m.actors.parameters())
             torch.nn.utils.clip_grad_norm_(m.actors.parameters(), cfg.max_grad_norm)
             m.actor_opt.step()
@@ -780,6 +808,8 @@ def _train(team: Team, cfg: TrainConfig, run_dir: Path, resume: bool, quiet: boo
     levels = levels_for(cfg)
     scenario = scenario_for(cfg)
     models = build_models(cfg, levels, scenario)
+    caps = levels.capacities_for(scenario.name)
+    teachers = {lv: ScriptedPolicy(lv, caps) for lv in models} if cfg.kickstart_coef else None
     ckpt_path = run_dir / "checkpoint.pt"
     start = 0
     generator = torch.Generator().manual_seed(worker_seed(cfg.seed + 1, team.rank))
@@ -822,7 +852,8 @@ def _train(team: Team, cfg: TrainConfig, run_dir: Path, resume: bool, quiet: boo
         # collection is many small calls: one thread (two thrash here, 6x slower measured under
         # load); the update's large sequence batches get `torch_threads`
         torch.set_num_threads(1)
-        transitions, table, stats = collector.collect(models)
+        kick = kickstart_at(cfg, update)
+        transitions, table, stats = collector.collect(models, teachers if kick else None)
         torch.set_num_threads(cfg.torch_threads)
         t1 = time.perf_counter()
         table = torch.from_numpy(table)
@@ -838,7 +869,7 @@ def _train(team: Team, cfg: TrainConfig, run_dir: Path, resume: bool, quiet: boo
             if lv not in cfg.trained_levels or not team.any(seq is not None):
                 continue
             t_level = time.perf_counter()
-            update_logs[lv] = update_level(models[lv], seq, table, cfg, generator, team)
+            update_logs[lv] = update_level(models[lv], seq, table, cfg, generator, team, kick)
             seconds[f"{lv}_update_s"] = time.perf_counter() - t_level
             models[lv].update_behaviour(cfg)
         row.update(merge_update_logs(team.gather(update_logs)) if update_logs else {})
@@ -846,7 +877,7 @@ def _train(team: Team, cfg: TrainConfig, run_dir: Path, resume: bool, quiet: boo
         t2 = time.perf_counter()
         row.update({"collect_s": t1 - t0, "update_s": t2 - t1, "collect_steps_per_s": cfg.rollout_steps * cfg.num_envs / (t1 - t0),
                     "steps_per_s": cfg.rollout_steps * cfg.num_envs / (t2 - t0), "wall_s": time.perf_counter() - t_run,
-                    "lr_actor": lr_at(cfg, update, cfg.lr_actor), "workers": team.size})
+                    "lr_actor": lr_at(cfg, update, cfg.lr_actor), "kickstart": kick, "workers": team.size})
         done = team.any(update + 1 == cfg.total_updates or (cfg.time_limit_min and row["wall_s"] > 60 * cfg.time_limit_min))
         interrupted = stop_after is not None and update + 1 - start >= stop_after
         if (update + 1) % cfg.validation.every_updates == 0 or done:
