@@ -9,7 +9,8 @@
    run's config, the correlation between the change of each policy sample's log-prob over one
    update and its advantage (positive: the step goes the right way).
 3. Each level replaced by random masked play, the others as trained, argmax and sampled (seeded):
-   validation J on `--seeds` (validation seeds only).
+   validation J on `--seeds` (validation seeds only); then each level replaced by its scripted
+   rule (the `scripted` method's, greedy), the others as trained.
 """
 
 from __future__ import annotations
@@ -105,6 +106,11 @@ def main(argv=None) -> int:
         for random_levels in ((), ("cca",), ("ba",), ("ua",), ("cca", "ba", "ua")):
             r = validate(models, play, levels, sc, replace_random=random_levels)
             print(f"{'argmax' if greedy else 'sampled'}, random {list(random_levels) or 'none'}: validation J median "
+                  f"{r['val_J_median']:.1f}, mean {r['val_J_mean']:.1f}, containment {r['val_containment_mean']:.1f}% "
+                  f"({r['val_seeds']})")
+        for rule_levels in (("cca",), ("ba",), ("ua",)):
+            r = validate(models, play, levels, sc, replace_scripted=rule_levels)
+            print(f"{'argmax' if greedy else 'sampled'}, scripted {list(rule_levels)}: validation J median "
                   f"{r['val_J_median']:.1f}, mean {r['val_J_mean']:.1f}, containment {r['val_containment_mean']:.1f}% "
                   f"({r['val_seeds']})")
     return 0

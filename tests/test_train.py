@@ -2,9 +2,11 @@
 hand-computed values, the PPO loss and clip fraction on a constructed batch, masked heads (never an
 invalid action, joint log-prob = sum of the applicable heads, the same as the agents' own
 `select`), sequences cut at resets with the right stored states, checkpoint -> resume gives the
-same next update, and the export (TorchScript == eager over >= 1000 steps, runnable as hmappo=DIR).
+same next update, kickstarting (feasible teacher labels; the learner comes to its actions), and
+the export (TorchScript == eager over >= 1000 steps, runnable as hmappo=DIR).
 The learning test is in tests/test_train_learning.py."""
 
+import csv
 import json
 import math
 
@@ -22,6 +24,7 @@ from training.config import TrainConfigError, from_dict, load_config, parse_over
 from training.export import export_run  # noqa: E402
 from training.ppo import Heads, chunk_positions, gae, normalise_advantages, ppo_policy_loss  # noqa: E402
 from training.train import Collector, build_models, levels_for, make_sequences, scenario_for, train  # noqa: E402
+from uav_node import ua as UA  # noqa: E402
 
 torch.set_num_threads(1)
 SPECS = level_specs(load_levels(), "static")
@@ -201,6 +204,74 @@ def test_a_rollout_is_cut_into_sequences_aligned_with_episode_resets(tmp_path):
         with torch.no_grad():
             values, _ = m.run_critics(table[seq["critic_table_index"]], (seq["critic_h"], seq["critic_c"]))
         assert np.allclose(values.numpy()[target], seq["critic_value_old"][target], atol=1e-5)
+
+
+# ---------------------------------------------------------------------------------- kickstarting
+def test_the_scripted_teachers_actions_are_feasible_and_its_own_greedy_picks(tmp_path):
+    """Every level's teacher label, on real observations, is a feasible action on every head it
+    fills, the head's pick of the scripted logits, and -1 on the UA source head unless the macro
+    goes to water."""
+    from hierarchy.runner import ScriptedPolicy
+    cfg = tiny_config(tmp_path, rollout_steps=30, kickstart_coef=1.0, kickstart_updates=1)
+    levels, sc = levels_for(cfg), scenario_for(cfg)
+    models = build_models(cfg, levels, sc)
+    caps = levels.capacities_for(sc.name)
+    teachers = {lv: ScriptedPolicy(lv, caps) for lv in models}
+    transitions, _, _ = Collector(cfg, levels, sc, models).collect(models, teachers)
+    for level, tr in transitions.items():
+        heads, teacher, mask = models[level].heads, tr["teacher"], torch.from_numpy(tr["mask"])
+        logits = torch.from_numpy(teachers[level](tr["obs"], tr["mask"], None)[0])
+        greedy, _ = heads.sample(logits, mask, greedy=True)
+        head_mask = mask[..., heads.index] & ~heads.pad
+        filled = teacher >= 0
+        assert filled.any(-1).mean() > 0.5, level  # the rule acts at most decisions
+        picked = head_mask.gather(-1, torch.from_numpy(teacher).clamp(min=0)[..., None])[..., 0].numpy()
+        assert picked[filled].all(), f"{level}: a teacher action the mask forbids"
+        assert (teacher[filled] == greedy.numpy()[filled]).all(), level
+        if level == "ua":
+            assert ((teacher[:, 1] >= 0) <= (teacher[:, 0] == UA.H_GOTO_WATER)).all()
+    # without teachers nothing is labelled
+    plain, _, _ = Collector(cfg, levels, sc, models).collect(models)
+    assert all((tr["teacher"] == -1).all() for tr in plain.values())
+
+
+def test_kickstarting_brings_the_learner_to_the_teachers_actions(tmp_path):
+    """A seeded learning assertion: under the kickstart loss the UAs' argmax comes to match the
+    scripted rule on their own states, and the weight falls to 0 on schedule."""
+    smoke = load_config("training/configs/smoke.yaml")  # its networks: the tiny ones learn too slowly to show it
+    cfg = tiny_config(tmp_path, total_updates=4, num_envs=4, kickstart_coef=1.0, kickstart_updates=4,
+                      actor=to_dict(smoke)["actor"], critic=to_dict(smoke)["critic"])
+    train(cfg, tmp_path / "run", quiet=True, export=False)
+    rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
+    assert [float(r["kickstart"]) for r in rows] == [1.0, 0.75, 0.5, 0.25]
+    agreement = [float(r["ua_teacher_agreement"]) for r in rows]
+    loss = [float(r["ua_kickstart_loss"]) for r in rows]
+    assert loss[-1] < 0.5 * loss[0] and agreement[-1] > max(0.9, agreement[0]), (agreement, loss)
+
+
+def test_validation_with_every_level_scripted_plays_the_scripted_method(tmp_path):
+    """The diagnosis's "level replaced by its rule" (validate(replace_scripted=...)) is the very
+    rule the `scripted` method runs: all three levels replaced give the scripted method's episodes."""
+    from hierarchy.env import HierarchicalEnv
+    from hierarchy.runner import run_hierarchy, scripted
+    from training.train import _validation_episodes
+    cfg = tiny_config(tmp_path)
+    levels, sc = levels_for(cfg), scenario_for(cfg)
+    models = build_models(cfg, levels, sc)
+    got = _validation_episodes(models, cfg, levels, sc, (), [10000, 10001], replace_scripted=("cca", "ba", "ua"))
+    env = HierarchicalEnv(sc, levels)
+    want = [run_hierarchy(env, scripted(env.caps), seed).metrics for seed in (10000, 10001)]
+    assert [g["J"] for g in got] == pytest.approx([w["J"] for w in want], rel=1e-9)
+    assert [g["mission_time_min"] for g in got] == pytest.approx([w["mission_time_min"] for w in want])
+
+
+def test_kickstarting_needs_a_schedule_and_the_hierarchy():
+    with pytest.raises(TrainConfigError, match="kickstart_updates"):
+        tiny_config(kickstart_coef=1.0)
+    with pytest.raises(TrainConfigError, match="kickstart_coef"):
+        tiny_config(kickstart_coef=-1.0)
+    with pytest.raises(TrainConfigError, match="hierarchy hmappo"):
+        tiny_config(kickstart_coef=1.0, kickstart_updates=5, hierarchy="flat_mappo")
 
 
 # ---------------------------------------------------------------------------------- checkpoints

@@ -658,15 +658,17 @@ def update_level(m: LevelModels, seq: dict | None, table: torch.Tensor, cfg: Tra
 
 
 # ====================================================================================== validation
-def validate(models: dict, cfg: TrainConfig, levels, scenario, replace_random: tuple = (), team: Team = SOLO) -> dict:
+def validate(models: dict, cfg: TrainConfig, levels, scenario, replace_random: tuple = (), team: Team = SOLO,
+             replace_scripted: tuple = ()) -> dict:
     """Play of the current actors on the validation seeds, one episode each: argmax (as
     `hmappo=DIR`), or sampled with a fixed seed when `validation.greedy` is false; the actors
     batched over environments (the exported policies run each agent at batch 1; the same math,
-    last bits aside). Levels in `replace_random` play uniformly over their masks instead. With
+    last bits aside). Levels in `replace_random` play uniformly over their masks instead, those in
+    `replace_scripted` the scripted rule (hierarchy/runner.py::ScriptedPolicy, greedy). With
     workers, each plays every `workers`-th seed (sampled play then draws from other streams)."""
     lo, hi = cfg.validation.seeds
     seeds = list(range(lo, hi + 1))[team.rank::team.size]
-    mine = _validation_episodes(models, cfg, levels, scenario, replace_random, seeds) if seeds else []
+    mine = _validation_episodes(models, cfg, levels, scenario, replace_random, seeds, replace_scripted) if seeds else []
     results = [r for part in team.gather(mine) for r in part]
     J = np.array([r["J"] for r in results])
     return {"val_J_median": float(np.median(J)), "val_J_mean": float(np.mean(J)),
@@ -675,8 +677,11 @@ def validate(models: dict, cfg: TrainConfig, levels, scenario, replace_random: t
             "val_seeds": f"{lo}-{hi}"}
 
 
-def _validation_episodes(models: dict, cfg: TrainConfig, levels, scenario, replace_random: tuple, seeds: list) -> list:
+def _validation_episodes(models: dict, cfg: TrainConfig, levels, scenario, replace_random: tuple, seeds: list,
+                         replace_scripted: tuple = ()) -> list:
     """One episode's metrics (J, completion, containment) per seed, in the seeds' order."""
+    caps = levels.capacities_for(scenario.name)
+    rules = {lv: ScriptedPolicy(lv, caps) for lv in replace_scripted}
     venv = make_venv(cfg, levels, scenario, len(seeds), 0)
     venv.reset(seeds)
     state = {lv: [torch.zeros(len(seeds), n, *models[lv].actor_state(1)[0].shape[1:]) for _ in range(2)]
@@ -695,6 +700,9 @@ def _validation_episodes(models: dict, cfg: TrainConfig, levels, scenario, repla
                 with torch.no_grad():
                     if lv in replace_random:
                         act, _ = m.heads.sample(torch.zeros(mask.shape), mask, generator=rng)
+                    elif lv in rules:  # the rule's pick; where it has none, the first feasible entry (as `scripted`)
+                        rule = rules[lv](rows.obs[live], rows.mask[live], None)[0]
+                        act, _ = m.heads.sample(torch.from_numpy(np.where(rule > -1e8, 0.0, -20.0)), mask, greedy=True)
                     else:
                         h, c = state[lv][0][et, at], state[lv][1][et, at]
                         logits, (h, c) = m.run_actors(m.actors, torch.from_numpy(rows.obs[live])[:, None], mask[:, None],
