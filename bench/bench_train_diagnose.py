@@ -4,7 +4,9 @@
 
 1. What the argmax UA picks when it has a choice, on validation seeds 10000-10007 of the run's
    suite: (options offered, option taken, has a task) -> count (macro heads: 0 goto_water,
-   1 scoop, 2 goto_hotspot, 3 drop, 4 return / stand by).
+   1 scoop, 2 goto_hotspot, 3 drop, 4 return / stand by); and how the argmax CCA spreads a
+   decision's hotspot slots over the bases (the share sent to its most-used base), beside the
+   scripted rule's picks on the same observations.
 2. Does one PPO update move each level's policy towards its advantages: on a fresh rollout of the
    run's config, the correlation between the change of each policy sample's log-prob over one
    update and its advantage (positive: the step goes the right way).
@@ -26,6 +28,7 @@ import msgspec  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from hierarchy.runner import ScriptedPolicy  # noqa: E402
 from hierarchy.vec_env import LEVELS, HierarchyVecEnv  # noqa: E402
 from training.config import load_config  # noqa: E402
 from training.train import (Collector, build_models, levels_for, make_sequences, scenario_for,  # noqa: E402
@@ -53,6 +56,8 @@ def main(argv=None) -> int:
     state = {lv: [torch.zeros(8, n, *models[lv].actor_state(1)[0].shape[1:]) for _ in range(2)]
              for lv, n in venv.n_agents.items()}
     picks = collections.Counter()
+    top_share = {"trained": [], "scripted": []}  # per CCA decision with >= 2 slots assigned
+    rule = ScriptedPolicy("cca", levels.capacities_for(sc.name))
     for _ in range(args.steps):
         for lv in LEVELS:
             m, rows = models[lv], venv.observe(lv)
@@ -67,6 +72,13 @@ def main(argv=None) -> int:
                     state[lv][0][et, at], state[lv][1][et, at] = h, c
                     act, _ = m.heads.sample(logits[:, 0], mask, greedy=True)
                 actions[live] = act.numpy()
+                if lv == "cca":
+                    ruled = m.heads.rule_actions(rule(rows.obs[live], rows.mask[live], None)[0], rows.mask[live])
+                    for who, picked in (("trained", act.numpy()), ("scripted", ruled)):
+                        for row in picked:
+                            bases = row[row >= 0]
+                            if bases.size >= 2:
+                                top_share[who].append(np.bincount(bases).max() / bases.size)
                 if lv == "ua":
                     for r in np.flatnonzero(m.heads.has_choice(rows.mask[live])):
                         offered = tuple(int(x) for x in np.flatnonzero(rows.mask[live][r, :5]))
@@ -75,6 +87,10 @@ def main(argv=None) -> int:
     print("argmax UA choices (offered, taken, has task): count")
     for k, v in picks.most_common(10):
         print(f"  {k}: {v}")
+    for who, shares in top_share.items():
+        print(f"argmax CCA, {who}: share of a decision's slots sent to its most-used base, mean "
+              f"{np.mean(shares):.3f}, all to one base in {np.mean(np.array(shares) == 1.0):.1%} "
+              f"of {len(shares)} decisions with >= 2 slots")
 
     small = msgspec.structs.replace(cfg, num_envs=8)
     collector = Collector(small, levels, sc, models)

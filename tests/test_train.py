@@ -265,6 +265,15 @@ def test_validation_with_every_level_scripted_plays_the_scripted_method(tmp_path
     assert [g["mission_time_min"] for g in got] == pytest.approx([w["mission_time_min"] for w in want])
 
 
+def test_entropy_coefficient_follows_its_cosine_or_stays_constant():
+    from training.train import entropy_at
+    cfg = tiny_config(total_updates=10, entropy_coef=0.02, entropy_final=0.0)
+    assert [entropy_at(cfg, u) for u in (0, 5, 10, 12)] == pytest.approx([0.02, 0.01, 0.0, 0.0])
+    assert entropy_at(tiny_config(entropy_coef=0.02), 7) == 0.02
+    with pytest.raises(TrainConfigError, match="entropy_final"):
+        tiny_config(entropy_final=-0.1)
+
+
 def test_kickstarting_needs_a_schedule_and_the_hierarchy():
     with pytest.raises(TrainConfigError, match="kickstart_updates"):
         tiny_config(kickstart_coef=1.0)

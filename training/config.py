@@ -61,6 +61,7 @@ class TrainConfig(_S):
     gae_lambda: float = 0.95                # paper §4.3
     clip: float = 0.2                       # paper §4.3
     entropy_coef: float = 0.01              # assumption (Table 10 missing)
+    entropy_final: float | None = None      # cosine from entropy_coef to this over total_updates (None: constant)
     max_grad_norm: float = 0.5              # paper §5.2
     lr_actor: float = 3e-4                  # paper §5.2
     lr_critic: float = 3e-4                 # paper §5.2 (separate optimiser; same start, assumption)
@@ -156,6 +157,8 @@ def from_dict(raw: dict, where: str = "config") -> TrainConfig:
     for core, field in ((cfg.actor.core, "actor.core"), (cfg.critic.core, "critic.core")):
         if core not in ("lstm", "mlp"):
             raise TrainConfigError(f"{where}: field `{field}` is {core!r}, expected 'lstm' or 'mlp'")
+    if cfg.entropy_coef < 0 or (cfg.entropy_final is not None and cfg.entropy_final < 0):
+        raise TrainConfigError(f"{where}: fields `entropy_coef` and `entropy_final` must be >= 0")
     if cfg.kickstart_coef < 0 or cfg.kickstart_updates < 0:
         raise TrainConfigError(f"{where}: fields `kickstart_coef` and `kickstart_updates` must be >= 0")
     if cfg.kickstart_coef > 0 and (cfg.kickstart_updates == 0 or cfg.hierarchy != "hmappo"):

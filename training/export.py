@@ -90,8 +90,6 @@ def export_run(run_dir, out, check_steps: int = 1000, tolerance: float = 1e-4) -
     import csv
     import math
 
-    import numpy as np
-
     from training.config import load_config, to_dict
     from training.train import build_models, levels_for, scenario_for
 

@@ -583,17 +583,29 @@ def kickstart_at(cfg: TrainConfig, update: int) -> float:
     return cfg.kickstart_coef * max(0.0, 1.0 - update / cfg.kickstart_updates) if cfg.kickstart_updates else 0.0
 
 
+def cosine_at(cfg: TrainConfig, update: int, start: float, final: float) -> float:
+    """Cosine from `start` to `final` over total_updates: the lr (paper §5.2), and the entropy
+    coefficient when `entropy_final` is set."""
+    return final + 0.5 * (start - final) * (1 + math.cos(math.pi * min(update, cfg.total_updates) / cfg.total_updates))
+
+
 def lr_at(cfg: TrainConfig, update: int, start: float) -> float:
-    """Cosine from `start` to `lr_final` over total_updates (paper §5.2)."""
-    return cfg.lr_final + 0.5 * (start - cfg.lr_final) * (1 + math.cos(math.pi * min(update, cfg.total_updates) / cfg.total_updates))
+    return cosine_at(cfg, update, start, cfg.lr_final)
+
+
+def entropy_at(cfg: TrainConfig, update: int) -> float:
+    final = cfg.entropy_coef if cfg.entropy_final is None else cfg.entropy_final
+    return cosine_at(cfg, update, cfg.entropy_coef, final)
 
 
 def update_level(m: LevelModels, seq: dict | None, table: torch.Tensor, cfg: TrainConfig, generator: torch.Generator,
-                 team: Team = SOLO, kick: float = 0.0) -> dict:
+                 team: Team = SOLO, kick: float = 0.0, entropy_coef: float | None = None) -> dict:
     """`epochs` x `num_minibatches` PPO steps on one level's sequences; returns mean statistics.
     A worker with no sequences of the level (`seq` None) still takes every step with the others'
     averaged gradients, so the workers' weights stay the same. `kick` > 0 adds that weight of the
-    cross-entropy to the teacher's stored actions (kickstarting)."""
+    cross-entropy to the teacher's stored actions (kickstarting); `entropy_coef` is the update's
+    (entropy_at), cfg.entropy_coef when not given."""
+    entropy_coef = cfg.entropy_coef if entropy_coef is None else entropy_coef
     logs = {"policy_loss": [], "value_loss": [], "entropy": [], "clip_frac": [], "approx_kl": []}
     if kick:
         logs.update(kickstart_loss=[], teacher_agreement=[])
@@ -616,7 +628,7 @@ def update_level(m: LevelModels, seq: dict | None, table: torch.Tensor, cfg: Tra
                 pg_loss, clip_frac, approx_kl = ppo_policy_loss(logp, t["logp_old"][i], t["adv"][i].float(), choice,
                                                                 cfg.clip)
                 entropy_mean = (entropy * choice).sum() / choice.sum().clamp(min=1)
-                loss = pg_loss - cfg.entropy_coef * entropy_mean
+                loss = pg_loss - entropy_coef * entropy_mean
                 if kick:  # the learner's own states, labelled by the teacher
                     teacher = t["teacher"][i]
                     logp_teacher, _ = m.heads.log_prob_entropy(logits, t["mask"][i], teacher)
@@ -877,7 +889,7 @@ def _train(team: Team, cfg: TrainConfig, run_dir: Path, resume: bool, quiet: boo
             if lv not in cfg.trained_levels or not team.any(seq is not None):
                 continue
             t_level = time.perf_counter()
-            update_logs[lv] = update_level(models[lv], seq, table, cfg, generator, team, kick)
+            update_logs[lv] = update_level(models[lv], seq, table, cfg, generator, team, kick, entropy_at(cfg, update))
             seconds[f"{lv}_update_s"] = time.perf_counter() - t_level
             models[lv].update_behaviour(cfg)
         row.update(merge_update_logs(team.gather(update_logs)) if update_logs else {})
@@ -885,7 +897,8 @@ def _train(team: Team, cfg: TrainConfig, run_dir: Path, resume: bool, quiet: boo
         t2 = time.perf_counter()
         row.update({"collect_s": t1 - t0, "update_s": t2 - t1, "collect_steps_per_s": cfg.rollout_steps * cfg.num_envs / (t1 - t0),
                     "steps_per_s": cfg.rollout_steps * cfg.num_envs / (t2 - t0), "wall_s": time.perf_counter() - t_run,
-                    "lr_actor": lr_at(cfg, update, cfg.lr_actor), "kickstart": kick, "workers": team.size})
+                    "lr_actor": lr_at(cfg, update, cfg.lr_actor), "entropy_coef": entropy_at(cfg, update),
+                    "kickstart": kick, "workers": team.size})
         done = team.any(update + 1 == cfg.total_updates or (cfg.time_limit_min and row["wall_s"] > 60 * cfg.time_limit_min))
         interrupted = stop_after is not None and update + 1 - start >= stop_after
         if (update + 1) % cfg.validation.every_updates == 0 or done:
