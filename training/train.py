@@ -356,15 +356,14 @@ class Collector:
                     critic_starts = (since_critic[lv][envs] == 0) | (since_critic[lv][envs] >= cfg.seq_len)
                     since_critic[lv][envs] = np.where(critic_starts, 1, since_critic[lv][envs] + 1)
                     critic_step = critic_buf[lv].add(envs, step * B + envs, critic_starts, (ch0, cc0))
+                    teacher = (m.heads.rule_actions(teachers[lv](rows.obs[live], rows.mask[live], None)[0], rows.mask[live])
+                               if teachers else None)
                     idx = b.add(e, a, critic_step[row_env], rows.obs[live], rows.mask[live], act.numpy(), logp.numpy(),
-                                value, v, starts, (h0, c0), rows.first[live])
+                                value, v, starts, (h0, c0), rows.first[live], teacher)
                     pending[lv][e, a] = idx
                     self.actor_h[lv][et, at], self.actor_c[lv][et, at] = h1, c1
                     self.critic_h[lv][envs_t], self.critic_c[lv][envs_t] = ch1, cc1
                     actions[live] = act.numpy()
-                    if teachers:
-                        b.teacher[-1] = m.heads.rule_actions(teachers[lv](rows.obs[live], rows.mask[live], None)[0],
-                                                             rows.mask[live])
                 venv.act(lv, actions)  # the last level's act (UA, or flat) steps the simulator
             self.env_steps += B
             for lv in venv.agent_levels:
@@ -433,7 +432,8 @@ class _Buffer:
         self.teacher: list = []  # the scripted teacher's actions (kickstarting), -1: none
         self.states: list = []  # (index, actor h, actor c) of each sequence start
 
-    def add(self, env, agent, critic_step, obs, mask, action, logp, value, value_norm, starts, actor_state, first):
+    def add(self, env, agent, critic_step, obs, mask, action, logp, value, value_norm, starts, actor_state, first,
+            teacher=None):
         k = len(env)
         idx = np.arange(self.n, self.n + k)
         f = self.f
@@ -443,7 +443,7 @@ class _Buffer:
         self.obs.append(obs)
         self.mask.append(mask)
         self.action.append(action)
-        self.teacher.append(np.full_like(action, -1))
+        self.teacher.append(np.full_like(action, -1) if teacher is None else teacher)
         s = np.flatnonzero(starts)
         if s.size:
             self.states.append((idx[s], actor_state[0][s], actor_state[1][s]))

@@ -3,7 +3,7 @@
 # learner's own states, its weight falling linearly to 0; plain PPO after (training/config.py).
 extends: hmappo.yaml
 name: hmappo_kickstart
-total_updates: 170         # what 60 minutes hold here (docs/training.md: the paper's sizes, 57 min)
+total_updates: 170         # what 60 minutes hold here from scratch (docs/training.md); the teacher's labels cost more
 time_limit_min: 60         # the issue's budget
 kickstart_coef: 1.0        # assumption: the cross-entropy's weight at the first update
 kickstart_updates: 50      # assumption: falls to 0 over the first 50 updates (~17 min), PPO alone after
