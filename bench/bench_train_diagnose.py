@@ -119,14 +119,11 @@ def main(argv=None) -> int:
     lo, hi = (int(x) for x in args.seeds.split("-"))
     for greedy in (True, False):
         play = msgspec.structs.replace(cfg, validation=msgspec.structs.replace(cfg.validation, greedy=greedy, seeds=(lo, hi)))
-        for random_levels in ((), ("cca",), ("ba",), ("ua",), ("cca", "ba", "ua")):
-            r = validate(models, play, levels, sc, replace_random=random_levels)
-            print(f"{'argmax' if greedy else 'sampled'}, random {list(random_levels) or 'none'}: validation J median "
-                  f"{r['val_J_median']:.1f}, mean {r['val_J_mean']:.1f}, containment {r['val_containment_mean']:.1f}% "
-                  f"({r['val_seeds']})")
-        for rule_levels in (("cca",), ("ba",), ("ua",)):
-            r = validate(models, play, levels, sc, replace_scripted=rule_levels)
-            print(f"{'argmax' if greedy else 'sampled'}, scripted {list(rule_levels)}: validation J median "
+        replacements = [("random", lv) for lv in ((), ("cca",), ("ba",), ("ua",), ("cca", "ba", "ua"))]
+        replacements += [("scripted", lv) for lv in (("cca",), ("ba",), ("ua",))]
+        for by, replaced in replacements:
+            r = validate(models, play, levels, sc, **{f"replace_{by}": replaced})
+            print(f"{'argmax' if greedy else 'sampled'}, {by} {list(replaced) or 'none'}: validation J median "
                   f"{r['val_J_median']:.1f}, mean {r['val_J_mean']:.1f}, containment {r['val_containment_mean']:.1f}% "
                   f"({r['val_seeds']})")
     return 0
