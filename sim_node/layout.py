@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 
@@ -90,9 +91,19 @@ def _ellipse(rng, centre, radius) -> np.ndarray:
     rot = rng.uniform(0, 2 * math.pi)
     phase = rng.uniform(0, 2 * math.pi / ZONE_VERTICES)
     ang = phase + np.arange(ZONE_VERTICES) * 2 * math.pi / ZONE_VERTICES
-    pts = np.stack([a * np.cos(ang), b * np.sin(ang)], axis=1)
+    x = a * np.array([math.cos(t) for t in ang])
+    y = b * np.array([math.sin(t) for t in ang])
     c, s = math.cos(rot), math.sin(rot)
-    return centre + pts @ np.array([[c, s], [-s, c]])
+    rotated = [(_fma(yi, -s, xi * c), _fma(yi, c, xi * s)) for xi, yi in zip(x, y)]
+    return centre + np.array(rotated)
+
+
+def _fma(a: float, b: float, c: float) -> float:
+    """a * b + c rounded once, in exact rationals. The rotation was a BLAS product, whose kernel
+    (picked by CPU) rounds differently, and a vertex 1 ulp off changes the episode; this is what the
+    AVX2 kernel computed, so the layouts (and every figure measured on them) stay, now on any CPU.
+    Scalar libm cos/sin for the same reason: numpy's SIMD ones are picked by CPU too."""
+    return float(Fraction(a) * Fraction(b) + Fraction(c))
 
 
 def _rectangle(centre, length, width, heading) -> np.ndarray:
@@ -238,7 +249,7 @@ def _sample_obstacles(sc, rng, core, sites):
         for _ in range(100):
             target = sites[rng.integers(len(sites) - sc.hotspots.initial)]  # a base or a source
             to = target - core
-            dist = np.linalg.norm(to)
+            dist = math.sqrt(to[0] * to[0] + to[1] * to[1])  # not norm(): a BLAS dot, rounded by CPU
             if dist < 1e-9:
                 continue
             u = to / dist

@@ -3,7 +3,9 @@ schedule and link cuts, restarts from the last message, the critic input and the
 and the builders writing exactly their features; and the episodes' regression reference
 (tests/data/hierarchy_sha256.json: recorded before the agents were split out, which changed no
 episode, and rewritten by `bench/hierarchy_hashes.py --write` only with a change meant to change
-episodes, e.g. the calibration's readings)."""
+episodes, e.g. the calibration's readings; and once on an AMD EPYC (AVX2) CI machine, 23 of the
+280 having been recorded on a CPU whose BLAS kernel rounded a no-fly zone's rotation differently:
+layouts no longer use BLAS, see tests/test_scenarios.py)."""
 
 import json
 from pathlib import Path

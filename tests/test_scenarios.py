@@ -1,4 +1,10 @@
-"""Every suite loads, its layouts obey the distance rules, and broken files name the field."""
+"""Every suite loads, its layouts obey the distance rules and do not depend on the CPU's BLAS
+kernel, and broken files name the field."""
+
+import hashlib
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -34,6 +40,29 @@ def test_every_suite_loads_and_samples_valid_layouts(suite):
         assert (lay.priority >= 1).all() and (lay.priority <= 10).all()
         # north-west of the map centre
         assert lay.fire_core[0] < side / 2 and lay.fire_core[1] > side / 2
+
+
+def _layout_digest(suites=("static", "scale-large"), seeds=range(20)) -> str:
+    h = hashlib.sha256()
+    for suite in suites:
+        sc = load_scenario(suite)
+        for seed in seeds:
+            lay = sample_layout(sc, seed)
+            for a in (lay.bases, lay.sources, lay.hotspots, *lay.polygons):
+                h.update(np.ascontiguousarray(a, np.float64).tobytes())
+    return h.hexdigest()
+
+
+def test_layouts_do_not_depend_on_the_blas_kernel():
+    """OpenBLAS picks its kernel by CPU and the kernels round differently; a no-fly vertex 1 ulp
+    off changes the episode, so the regression hashes held on one CPU family only while a zone's
+    rotation was a matrix product (seed 3 of `static` here). Forcing another kernel must give the
+    same layouts bit for bit."""
+    code = "from tests.test_scenarios import _layout_digest; print(_layout_digest())"
+    env = dict(os.environ, OPENBLAS_CORETYPE="Nehalem")
+    other = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
+                           cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    assert other.stdout.strip() == _layout_digest()
 
 
 def test_suite_values():
