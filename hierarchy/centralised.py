@@ -70,16 +70,22 @@ def _step_rewards(b, prm, uf, ui, hf, hi, ef, so, sof, site_dist, n_bases, n_src
     imb = CCA.imbalance_of(b, assigned, hf, hi, site_dist, n_bases, n_bases + n_src, speed, i_safe, i_norm)
     r_cca = CCA.reward_of(w_cca, after.sum(), ef[b, C.INIT_I], dt, imb)
     # drop in intensity on each base's hotspots (spread counts against it); arrivals excluded
-    fire_on = after.max() > i_safe
     for j in range(n_bases):
         drop = 0.0
+        burning = False
         for k in range(n_hot):
-            if assigned[k] == j and before[k] > 0:
-                drop += before[k] - after[k]
+            if assigned[k] == j:
+                burning = burning or after[k] > i_safe
+                if before[k] > 0:
+                    drop += before[k] - after[k]
+        # idle: its UAVs without a task and ready for one (on standby at base, or holding at a lake
+        # with water: Greedy's reading, docs/assumptions.md) while one of its hotspots burns
         idle = 0
-        if fire_on:
+        if burning:
             for i in range(n_uav):
-                if ui[b, i, C.HOME] == j and ui[b, i, C.STATUS] == C.ST_STANDBY:
+                if ui[b, i, C.HOME] == j and tasks[i] < 0 and (
+                        ui[b, i, C.STATUS] == C.ST_STANDBY
+                        or (ui[b, i, C.STATUS] == C.ST_HOLDING and uf[b, i, C.WATER] > 0)):
                     idle += 1
         r_ba[j] = BA.reward_of(w_ba, r_cca, drop, idle)
     for i in range(n_uav):
