@@ -141,19 +141,20 @@ def ua_features(b, i, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src,
             mask[H_GOTO_WATER] = True
     mask[H_SCOOP] = C.check_command(b, i, C.SCOOP, 0, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav,
                                     n_src, n_hot)[0] == C.ACCEPTED
+    task_refused = C.ACCEPTED
     if task >= 0:
-        mask[H_GOTO_HOTSPOT] = C.check_command(b, i, C.GOTO_HOTSPOT, task, prm, uf, ui, hf, hi, sf, ei,
-                                               geo, tmp, n_uav, n_src, n_hot)[0] == C.ACCEPTED
+        task_refused = C.check_command(b, i, C.GOTO_HOTSPOT, task, prm, uf, ui, hf, hi, sf, ei, geo, tmp,
+                                       n_uav, n_src, n_hot)[0]
+        mask[H_GOTO_HOTSPOT] = task_refused == C.ACCEPTED
     mask[H_DROP] = C.check_command(b, i, C.DROP, 0, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav, n_src,
                                    n_hot)[0] == C.ACCEPTED
     mask[H_RETURN] = C.check_command(b, i, C.RETURN, 0, prm, uf, ui, hf, hi, sf, ei, geo, tmp, n_uav,
                                      n_src, n_hot)[0] == C.ACCEPTED
-    # The one rule beyond feasibility: at a lake with water aboard and a task out of reach (fuel),
+    # The one rule beyond feasibility: at a lake with water aboard and a task out of fuel reach,
     # goto_water is a hold that can last the episode (a deterministic policy stuck in it let the
     # fire grow to the time limit, docs/training.md); home to refuel is the way on, as the
-    # scripted rule does. Holding there stays open to a UAV without a task.
-    if obs[HAS_TASK] > 0 and uf[b, i, C.WATER] > 0 and ui[b, i, C.AT_SOURCE] >= 0 \
-            and not mask[H_GOTO_HOTSPOT] and mask[H_RETURN]:
+    # scripted rule does. Holding stays open without a task, or while the task's slots are taken.
+    if task_refused == C.R_FUEL and uf[b, i, C.WATER] > 0 and ui[b, i, C.AT_SOURCE] >= 0 and mask[H_RETURN]:
         mask[H_GOTO_WATER] = False
         mask[N_MACRO:N_MACRO + n_sources_obs] = False
 
