@@ -101,7 +101,7 @@ def _ellipse(rng, centre, radius) -> np.ndarray:
 def _fma(a: float, b: float, c: float) -> float:
     """a * b + c rounded once, in exact rationals. The rotation was a BLAS product, whose kernel
     (picked by CPU) rounds differently, and a vertex 1 ulp off changes the episode; this is what the
-    AVX2 kernel computed, so the layouts (and every figure measured on them) stay, now on any CPU.
+    AVX2 kernel computed, so the layouts (and the figures measured on them) stay, now on any CPU.
     Scalar libm cos/sin for the same reason: numpy's SIMD ones are picked by CPU too."""
     return float(Fraction(a) * Fraction(b) + Fraction(c))
 

@@ -23,7 +23,7 @@ from sim_node import core as C
 from sim_node.host import SimulatorHost
 from sim_node.injections import parse_injections
 from sim_node.scenario import SUITES, load_scenario
-from simkit import hierarchy_step, layout, run_steps, sim_on, tiny
+from simkit import command, hierarchy_step, layout, run_steps, sim_on, tiny
 from uav_node import ua as UA
 from uav_node.agent import UavAgent
 
@@ -305,3 +305,69 @@ def test_every_builder_writes_exactly_its_features():
         assert buf[o + 2] == sim.sf[0, last, 2] and (buf[o + 3:caps.flat_obs] == 0).all()
         checked += 1
     assert checked == 2 * env.n_uav + env.n_bases
+
+
+def _ua_mask(sim, task):
+    obs, mask = np.zeros(sim_caps().ua_obs), np.zeros(sim_caps().ua_heads, bool)
+    UA.ua_features(0, 0, task, sim.params, sim.uf, sim.ui, sim.hf, sim.hi, sim.sf, sim.ei, sim.geo,
+                   np.zeros((sim.wp.shape[2], 2)), sim.n_uav, sim.n_sources, sim.n_hotspots,
+                   sim.scenario.map.side_km, sim_caps().ua_sources, sim_caps().ua_neighbours, obs, mask,
+                   np.zeros(sim_caps().ua_sources, np.int64))
+    return mask
+
+
+def sim_caps():
+    from hierarchy.config import load_levels
+    return load_levels().capacities_for("static")
+
+
+def test_a_loaded_uav_at_a_lake_with_its_task_out_of_fuel_reach_may_not_hold_there(tmp_path):
+    """The one UA mask rule beyond feasibility: goto_water (a hold, at the lake it is at) is closed
+    to a UAV with water whose task the simulator refuses for fuel, so it goes home to refuel; open
+    without a task, and with the fuel for the task."""
+    sc = tiny(tmp_path)
+    sim = sim_on(sc, layout(sc, [[0, 50]], [[10, 50]], [[90, 50]], [3000]))
+    for _ in range(40):
+        if sim.ui[0, 0, C.AT_SOURCE] >= 0 and sim.uf[0, 0, C.WATER] >= sc.uav.water_capacity_kg:
+            break
+        at_lake = sim.ui[0, 0, C.AT_SOURCE] >= 0
+        sim.step(command(sim, C.SCOOP if at_lake else (C.GOTO_WATER, 0)))
+    assert sim.ui[0, 0, C.AT_SOURCE] == 0 and sim.uf[0, 0, C.WATER] == sc.uav.water_capacity_kg
+    full = _ua_mask(sim, 0)
+    assert full[UA.H_GOTO_HOTSPOT] and full[UA.H_GOTO_WATER]
+    # enough for home (10 km) and not for the hotspot and back (80 + 90 km), at 6 kg/km
+    sim.uf[0, 0, C.FUEL] = sc.uav.fuel_reserve_kg + 6.0 * 60
+    low = _ua_mask(sim, 0)
+    assert not low[UA.H_GOTO_HOTSPOT] and low[UA.H_RETURN]
+    assert not low[UA.H_GOTO_WATER] and not low[UA.N_MACRO:UA.N_MACRO + sim_caps().ua_sources].any()
+    untasked = _ua_mask(sim, -1)
+    assert untasked[UA.H_GOTO_WATER] and untasked[UA.H_RETURN]
+
+
+def test_the_ba_idle_term_counts_its_ready_uavs_without_a_task_while_its_hotspot_burns(tmp_path):
+    """idle (paper §3.5, our reading): a base's UAVs without a task and ready for one, on standby at
+    base or holding at a lake with water, while a hotspot assigned to it burns."""
+    from hierarchy.centralised import RewardModel
+    from hierarchy.config import load_levels
+    sc = tiny(tmp_path, n_uav=2)
+    sim = sim_on(sc, layout(sc, [[0, 50]], [[10, 50]], [[60, 50]], [3000]))
+    for _ in range(40):  # UAV 1 to the lake and full; UAV 0 stays on standby at base
+        if sim.uf[0, 1, C.WATER] >= sc.uav.water_capacity_kg:
+            break
+        sim.step(command(sim, None, C.SCOOP if sim.ui[0, 1, C.AT_SOURCE] >= 0 else (C.GOTO_WATER, 0)))
+    assert sim.ui[0, 0, C.STATUS] == C.ST_STANDBY and sim.ui[0, 1, C.STATUS] == C.ST_HOLDING
+    levels = load_levels()
+    model, w = RewardModel(levels, sc), levels.rewards.ba
+    none = np.array([-1, -1])
+    start = model.start(sim, 0, none)
+    sim.step(command(sim))
+
+    def idle(assigned, tasks):
+        r_cca, r_ba, _ = model.step(sim, 0, start, np.array(assigned), np.array(tasks))
+        drop = start[0][0] - sim.hf[0, 0, C.INTENSITY]
+        local = (r_ba[0] - w.alpha * r_cca) / (1 - w.alpha)
+        return (w.w_comp * drop / w.comp_scale - local) / w.w_idle
+
+    assert idle([0], [-1, -1]) == pytest.approx(2)
+    assert idle([0], [-1, 0]) == pytest.approx(1)   # a tasked UAV is not idle
+    assert idle([-1], [-1, -1]) == pytest.approx(0)  # nothing of the base's burns

@@ -94,9 +94,21 @@ def test_kmeans_path_with_30_hotspots():
 
 def test_masks_equal_simulator_feasibility_both_ways():
     """Over many states of random and scripted episodes: an action is masked in exactly when the
-    simulator would accept the command it decodes to (every action the heads can express)."""
+    simulator would accept the command it decodes to (every action the heads can express), but for
+    the one rule beyond feasibility (docs/spaces.md): no hold at a lake, loaded, with the task
+    refused for fuel, when home is open."""
     tmp = np.zeros((64, 2))
     checked = accepted = 0
+
+    def refused(i, kind, target):
+        return C.check_command(0, i, kind, target, sim.params, sim.uf, sim.ui, sim.hf, sim.hi, sim.sf, sim.ei,
+                               sim.geo, tmp, sim.n_uav, sim.n_sources, sim.n_hotspots)[0]
+
+    def hold_ruled_out(i):
+        task = env.uas[i].task
+        return (task >= 0 and refused(i, C.GOTO_HOTSPOT, task) == C.R_FUEL and sim.uf[0, i, C.WATER] > 0
+                and sim.ui[0, i, C.AT_SOURCE] >= 0 and refused(i, C.RETURN, 0) == C.ACCEPTED)
+
     for suite, seed, make in (("dynamic-high", 3, random_masked), ("static", 5, scripted), ("static", 6, random_masked)):
         env = HierarchicalEnv(load_scenario(suite))
         sim = env.sim
@@ -112,12 +124,9 @@ def test_masks_equal_simulator_feasibility_both_ways():
                             assert not t.mask[UA.N_MACRO + s]
                             continue
                         kind, target = UA.decode(macro, s, env.uas[i].task, env.uas[i].src_slot)
-                        if kind == C.GOTO_HOTSPOT and target < 0:
+                        ok = not (kind == C.GOTO_HOTSPOT and target < 0) and refused(i, kind, target) == C.ACCEPTED
+                        if kind == C.GOTO_WATER and ok and hold_ruled_out(i):
                             ok = False
-                        else:
-                            ok = C.check_command(0, i, kind, target, sim.params, sim.uf, sim.ui, sim.hf, sim.hi,
-                                                 sim.sf, sim.ei, sim.geo, tmp, sim.n_uav, sim.n_sources,
-                                                 sim.n_hotspots)[0] == C.ACCEPTED
                         masked_in = t.mask[UA.N_MACRO + s] if macro == 0 else t.mask[macro]
                         assert masked_in == ok, (suite, env.t, i, macro, s)
                         checked += 1
