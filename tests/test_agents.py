@@ -17,6 +17,8 @@ from base_node import ba as BA
 from command_center_node import cca as CCA
 from firefight_msgs_json import BaSummary, BaTask, CcaAssignment, UavCommand, UavStatus, WorldState
 from hierarchy.agent import ba_decides, cca_decides
+from hierarchy.centralised import RewardModel
+from hierarchy.config import load_levels
 from hierarchy.env import HierarchicalEnv
 from hierarchy.runner import random_masked, run_hierarchy, scripted
 from sim_node import core as C
@@ -307,18 +309,13 @@ def test_every_builder_writes_exactly_its_features():
     assert checked == 2 * env.n_uav + env.n_bases
 
 
-def _ua_mask(sim, task):
-    obs, mask = np.zeros(sim_caps().ua_obs), np.zeros(sim_caps().ua_heads, bool)
+def _ua_mask(sim, task, caps):
+    obs, mask = np.zeros(caps.ua_obs), np.zeros(caps.ua_heads, bool)
     UA.ua_features(0, 0, task, sim.params, sim.uf, sim.ui, sim.hf, sim.hi, sim.sf, sim.ei, sim.geo,
                    np.zeros((sim.wp.shape[2], 2)), sim.n_uav, sim.n_sources, sim.n_hotspots,
-                   sim.scenario.map.side_km, sim_caps().ua_sources, sim_caps().ua_neighbours, obs, mask,
-                   np.zeros(sim_caps().ua_sources, np.int64))
+                   sim.scenario.map.side_km, caps.ua_sources, caps.ua_neighbours, obs, mask,
+                   np.zeros(caps.ua_sources, np.int64))
     return mask
-
-
-def sim_caps():
-    from hierarchy.config import load_levels
-    return load_levels().capacities_for("static")
 
 
 def test_a_loaded_uav_at_a_lake_with_its_task_out_of_fuel_reach_may_not_hold_there(tmp_path):
@@ -333,22 +330,21 @@ def test_a_loaded_uav_at_a_lake_with_its_task_out_of_fuel_reach_may_not_hold_the
         at_lake = sim.ui[0, 0, C.AT_SOURCE] >= 0
         sim.step(command(sim, C.SCOOP if at_lake else (C.GOTO_WATER, 0)))
     assert sim.ui[0, 0, C.AT_SOURCE] == 0 and sim.uf[0, 0, C.WATER] == sc.uav.water_capacity_kg
-    full = _ua_mask(sim, 0)
+    caps = load_levels().capacities_for("static")
+    full = _ua_mask(sim, 0, caps)
     assert full[UA.H_GOTO_HOTSPOT] and full[UA.H_GOTO_WATER]
     # enough for home (10 km) and not for the hotspot and back (80 + 90 km), at 6 kg/km
     sim.uf[0, 0, C.FUEL] = sc.uav.fuel_reserve_kg + 6.0 * 60
-    low = _ua_mask(sim, 0)
+    low = _ua_mask(sim, 0, caps)
     assert not low[UA.H_GOTO_HOTSPOT] and low[UA.H_RETURN]
-    assert not low[UA.H_GOTO_WATER] and not low[UA.N_MACRO:UA.N_MACRO + sim_caps().ua_sources].any()
-    untasked = _ua_mask(sim, -1)
+    assert not low[UA.H_GOTO_WATER] and not low[UA.N_MACRO:UA.N_MACRO + caps.ua_sources].any()
+    untasked = _ua_mask(sim, -1, caps)
     assert untasked[UA.H_GOTO_WATER] and untasked[UA.H_RETURN]
 
 
 def test_the_ba_idle_term_counts_its_ready_uavs_without_a_task_while_its_hotspot_burns(tmp_path):
     """idle (paper §3.5, our reading): a base's UAVs without a task and ready for one, on standby at
     base or holding at a lake with water, while a hotspot assigned to it burns."""
-    from hierarchy.centralised import RewardModel
-    from hierarchy.config import load_levels
     sc = tiny(tmp_path, n_uav=2)
     sim = sim_on(sc, layout(sc, [[0, 50]], [[10, 50]], [[60, 50]], [3000]))
     for _ in range(40):  # UAV 1 to the lake and full; UAV 0 stays on standby at base
