@@ -74,6 +74,11 @@ class TrainConfig(_S):
     critics: str = "shared"                 # "shared" per level (paper §4.2) or "per_agent" (A4)
     alpha: float | None = None              # override levels.yaml rewards.ba.alpha (A5: 0)
     trained_levels: tuple[str, ...] = ("cca", "ba", "ua")
+    # levels that play the scripted rule (hierarchy/runner.py::ScriptedPolicy) in collection,
+    # validation and the exported folder, with no network: never trained. Not in the paper; an
+    # experiment (the trained UAs converge onto the rule, docs/training.md), so the run's updates go
+    # to the levels above
+    rule_levels: tuple[str, ...] = ()
     # kickstarting (Schmitt et al. 2018, arXiv:1803.03835): the actor loss adds kickstart_coef x the
     # cross-entropy to the scripted hierarchy's action on the learner's own states (DAgger-style
     # labels), the weight falling linearly to 0 over kickstart_updates. Not in the paper; 0: plain PPO
@@ -169,6 +174,12 @@ def from_dict(raw: dict, where: str = "config") -> TrainConfig:
         if lv not in known:
             raise TrainConfigError(f"{where}: level {lv!r} in `trained_levels`/`reward_clip` is not one of "
                                    f"{cfg.hierarchy}'s levels {known}")
+    for lv in cfg.rule_levels:
+        if cfg.hierarchy != "hmappo" or lv not in known:
+            raise TrainConfigError(f"{where}: level {lv!r} in `rule_levels` is not one of the hierarchy's levels "
+                                   f"('cca', 'ba', 'ua'; Flat MAPPO has no scripted rule)")
+    if set(cfg.rule_levels) >= set(known):
+        raise TrainConfigError(f"{where}: field `rule_levels` names every level; nothing would be trained")
     lo, hi = cfg.validation.seeds
     if lo < 10000 or hi < lo or hi >= 10**9:
         raise TrainConfigError(f"{where}: field `validation.seeds` must be validation seeds 10000 <= first <= last "

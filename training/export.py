@@ -105,6 +105,11 @@ def export_run(run_dir, out, check_steps: int = 1000, tolerance: float = 1e-4) -
     specs = level_specs(levels, scenario.name)
     meta_levels, modules = {}, {}
     for level, m in models.items():
+        spec = specs[level]
+        if level in cfg.rule_levels:  # no network: the folder names the rule the level plays
+            meta_levels[level] = {"actors": "rule", "rule": "scripted", "obs": spec["obs"], "outputs": spec["outputs"],
+                                  "heads": spec["heads"]}
+            continue
         if m.per_agent_actors or m.actors[0].agent_embedding is not None:
             names = [f"{level}_{k}.pt" for k in range(m.n_agents)]
             for k, name in enumerate(names):
@@ -115,7 +120,6 @@ def export_run(run_dir, out, check_steps: int = 1000, tolerance: float = 1e-4) -
         else:
             modules[(level, None)] = export_actor(m.actors[0].eval(), out / f"{level}.pt")
             entry = {"actors": "shared", "file": f"{level}.pt", "weights": "shared"}
-        spec = specs[level]
         meta_levels[level] = {**entry, "obs": spec["obs"], "outputs": spec["outputs"], "heads": spec["heads"],
                               "state": {"layers": m.actors[0].layers, "hidden": m.actors[0].hidden}}
     check = check_export(models, modules, cfg, levels, scenario, check_steps)
@@ -157,7 +161,11 @@ def check_export(models, modules, cfg, levels, scenario, steps: int) -> dict:
     module (batch 1, its own carried state) with the eager training form (batched, carried state)."""
     import numpy as np
 
-    from training.train import make_venv
+    from hierarchy.runner import ScriptedPolicy
+    from training.train import make_venv, rule_actions
+
+    caps = levels.capacities_for(scenario.name)
+    rules = {lv: ScriptedPolicy(lv, caps) for lv in cfg.rule_levels}
 
     n_env = 4
     lo = cfg.validation.seeds[0]
@@ -172,7 +180,9 @@ def check_export(models, modules, cfg, levels, scenario, steps: int) -> dict:
             m, rows = models[lv], venv.observe(lv)
             actions = np.full((len(rows.env), m.heads.count), -1, np.int64)
             live = np.flatnonzero(~rows.null)
-            if live.size:
+            if live.size and lv in rules:
+                actions[live] = rule_actions(rules[lv], m.heads, rows.obs[live], rows.mask[live])
+            elif live.size:
                 et, at = torch.from_numpy(rows.env[live]), torch.from_numpy(rows.agent[live])
                 obs, mask = torch.from_numpy(rows.obs[live]), torch.from_numpy(rows.mask[live])
                 with torch.inference_mode():

@@ -15,6 +15,8 @@
      "levels": {"ua": {"actors": "shared", "file": "ua.pt",          # or "per_agent", "files": [...]
                        "obs": 29, "outputs": 10, "heads": [["macro", 5], ["source", 5]],
                        "state": {"layers": 2, "hidden": 256}}, ...},
+                                  # or {"actors": "rule", "rule": "scripted", ...}: a level trained
+                                  # with `rule_levels` plays the scripted rule, no file
      "network": {...}, "config": {...}, "commit": "...", "validation": null}
 
 Each file holds a scripted module with the runner's policy interface (`hierarchy/runner.py`):
@@ -81,9 +83,10 @@ class TorchScriptPolicy:
 
 
 class PolicyFolder:
-    def __init__(self, path, meta: dict):
+    def __init__(self, path, meta: dict, caps):
         self.path = Path(path)
         self.meta = meta
+        self.caps = caps
 
     def file_for(self, level: str, agent: int) -> Path:
         entry = self.meta["levels"][level]
@@ -95,8 +98,12 @@ class PolicyFolder:
                                     f"no file for agent {agent}")
         return self.path / files[agent]
 
-    def policy(self, level: str, agent: int) -> TorchScriptPolicy:
-        """A freshly loaded module for one agent (its own, as each node loads its own)."""
+    def policy(self, level: str, agent: int):
+        """A freshly loaded module for one agent (its own, as each node loads its own); the
+        scripted rule for a level the folder marks `"actors": "rule"`."""
+        if self.meta["levels"][level]["actors"] == "rule":
+            from hierarchy.runner import ScriptedPolicy
+            return ScriptedPolicy(level, self.caps)
         return TorchScriptPolicy(self.file_for(level, agent))
 
 
@@ -132,11 +139,16 @@ def load_policy_folder(path, levels, suite: str, required: tuple = LEVELS) -> Po
         if entry is None:
             have = sorted(meta.get("levels", {}))
             raise PolicyFolderError(f"{path / METADATA}: field `levels.{level}` is missing (the folder has {have})")
-        if entry.get("actors") not in ("shared", "per_agent"):
+        if entry.get("actors") not in ("shared", "per_agent", "rule"):
             raise PolicyFolderError(f"{path / METADATA}: field `levels.{level}.actors` is {entry.get('actors')!r}, "
-                                    f"expected 'shared' or 'per_agent'")
+                                    f"expected 'shared', 'per_agent' or 'rule'")
+        if entry["actors"] == "rule":
+            if level == "flat" or entry.get("rule") != "scripted":
+                raise PolicyFolderError(f"{path / METADATA}: field `levels.{level}.rule` is {entry.get('rule')!r}, "
+                                        f"expected 'scripted' (a hierarchy level's scripted rule)")
+            continue
         files = [entry["file"]] if entry["actors"] == "shared" else entry["files"]
         for f in files:
             if not (path / f).is_file():
                 raise PolicyFolderError(f"{path}: `levels.{level}` names {f}, which is not there")
-    return PolicyFolder(path, meta)
+    return PolicyFolder(path, meta, levels.capacities_for(suite))

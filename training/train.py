@@ -307,10 +307,12 @@ class Collector:
         self.episode_return = {lv: np.zeros(B) for lv in self.venv.agent_levels}  # level reward, mean over its agents
         self.env_steps = 0
 
-    def collect(self, models: dict, teachers: dict | None = None) -> tuple[dict, np.ndarray, dict]:
-        """One rollout. Returns per level the transitions (dict of arrays), the critic-input table
-        (steps * B, C) and episode statistics. With `teachers` (a scripted policy per level,
-        kickstarting), each decision also stores the teacher's action on the same observation."""
+    def collect(self, models: dict, teachers: dict | None = None, rules: dict | None = None) -> tuple[dict, np.ndarray, dict]:
+        """One rollout. Returns per trained level the transitions (dict of arrays), the critic-input
+        table (steps * B, C) and episode statistics. With `teachers` (a scripted policy per level,
+        kickstarting), each decision also stores the teacher's action on the same observation; the
+        levels in `rules` (`rule_levels`) play their scripted rule and store nothing."""
+        rules = rules or {}
         cfg, venv, B = self.cfg, self.venv, self.num_envs
         T = cfg.rollout_steps
         table = np.zeros((T, B, venv.critic_size), np.float32)
@@ -328,7 +330,9 @@ class Collector:
                 m, rows = models[lv], venv.observe(lv)
                 actions = np.full((len(rows.env), m.heads.count), -1, np.int64)
                 live = np.flatnonzero(~rows.null)
-                if live.size:
+                if live.size and lv in rules:
+                    actions[live] = rule_actions(rules[lv], m.heads, rows.obs[live], rows.mask[live])
+                elif live.size:
                     e, a = rows.env[live], rows.agent[live]
                     et, at = torch.from_numpy(e), torch.from_numpy(a)
                     # the critic trunk once per environment where the level decides, a value per agent
@@ -378,7 +382,7 @@ class Collector:
                 value = self._bootstrap(models[lv], lv, critic_in[e], e, a)
                 elapsed = venv.t[e] - venv.last[lv][e, a]
                 buf[lv].close(pending[lv][e, a], venv.acc[lv][e, a], elapsed, value, terminated=False, continues=False)
-        return ({lv: {**b.finish(), "critic": critic_buf[lv].finish()} for lv, b in buf.items()},
+        return ({lv: {**b.finish(), "critic": critic_buf[lv].finish()} for lv, b in buf.items() if lv not in rules},
                 table.reshape(T * B, -1), stats)
 
     def _bootstrap(self, m: LevelModels, lv: str, critic_in: torch.Tensor, e: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -669,6 +673,14 @@ def update_level(m: LevelModels, seq: dict | None, table: torch.Tensor, cfg: Tra
     return out
 
 
+def rule_actions(rule: ScriptedPolicy, heads, obs: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """A scripted rule's actions (n, H): its pick on every head; where it has none, the first
+    feasible entry (as the `scripted` method plays it)."""
+    z = rule(obs, mask, None)[0]
+    act, _ = heads.sample(torch.from_numpy(np.where(z > -1e8, 0.0, -20.0)), torch.from_numpy(mask), greedy=True)
+    return act.numpy()
+
+
 # ====================================================================================== validation
 def validate(models: dict, cfg: TrainConfig, levels, scenario, replace_random: tuple = (), team: Team = SOLO,
              replace_scripted: tuple = ()) -> dict:
@@ -676,8 +688,10 @@ def validate(models: dict, cfg: TrainConfig, levels, scenario, replace_random: t
     `hmappo=DIR`), or sampled with a fixed seed when `validation.greedy` is false; the actors
     batched over environments (the exported policies run each agent at batch 1; the same math,
     last bits aside). Levels in `replace_random` play uniformly over their masks instead, those in
-    `replace_scripted` the scripted rule (hierarchy/runner.py::ScriptedPolicy, greedy). With
-    workers, each plays every `workers`-th seed (sampled play then draws from other streams)."""
+    `replace_scripted` (and the config's `rule_levels`) the scripted rule (hierarchy/runner.py::
+    ScriptedPolicy, greedy). With workers, each plays every `workers`-th seed (sampled play then
+    draws from other streams)."""
+    replace_scripted = (*replace_scripted, *cfg.rule_levels)
     lo, hi = cfg.validation.seeds
     seeds = list(range(lo, hi + 1))[team.rank::team.size]
     mine = _validation_episodes(models, cfg, levels, scenario, replace_random, seeds, replace_scripted) if seeds else []
@@ -712,9 +726,8 @@ def _validation_episodes(models: dict, cfg: TrainConfig, levels, scenario, repla
                 with torch.no_grad():
                     if lv in replace_random:
                         act, _ = m.heads.sample(torch.zeros(mask.shape), mask, generator=rng)
-                    elif lv in rules:  # the rule's pick; where it has none, the first feasible entry (as `scripted`)
-                        rule = rules[lv](rows.obs[live], rows.mask[live], None)[0]
-                        act, _ = m.heads.sample(torch.from_numpy(np.where(rule > -1e8, 0.0, -20.0)), mask, greedy=True)
+                    elif lv in rules:
+                        act = torch.from_numpy(rule_actions(rules[lv], m.heads, rows.obs[live], rows.mask[live]))
                     else:
                         h, c = state[lv][0][et, at], state[lv][1][et, at]
                         logits, (h, c) = m.run_actors(m.actors, torch.from_numpy(rows.obs[live])[:, None], mask[:, None],
@@ -830,6 +843,7 @@ def _train(team: Team, cfg: TrainConfig, run_dir: Path, resume: bool, quiet: boo
     models = build_models(cfg, levels, scenario)
     caps = levels.capacities_for(scenario.name)
     teachers = {lv: ScriptedPolicy(lv, caps) for lv in models} if cfg.kickstart_coef else None
+    rules = {lv: ScriptedPolicy(lv, caps) for lv in cfg.rule_levels}
     ckpt_path = run_dir / "checkpoint.pt"
     start = 0
     generator = torch.Generator().manual_seed(worker_seed(cfg.seed + 1, team.rank))
@@ -873,7 +887,7 @@ def _train(team: Team, cfg: TrainConfig, run_dir: Path, resume: bool, quiet: boo
         # load); the update's large sequence batches get `torch_threads`
         torch.set_num_threads(1)
         kick = kickstart_at(cfg, update)
-        transitions, table, stats = collector.collect(models, teachers if kick else None)
+        transitions, table, stats = collector.collect(models, teachers if kick else None, rules)
         torch.set_num_threads(cfg.torch_threads)
         t1 = time.perf_counter()
         table = torch.from_numpy(table)
@@ -885,6 +899,8 @@ def _train(team: Team, cfg: TrainConfig, run_dir: Path, resume: bool, quiet: boo
         update_logs, seconds = {}, {}
         for lv in models:
             row[f"{lv}_return"] = float(np.mean(stats["return"][lv])) if stats["return"][lv] else float("nan")
+            if lv in rules:
+                continue
             seq = make_sequences(transitions[lv], cfg, models[lv], cfg.reward_clip.get(lv), team)
             if lv not in cfg.trained_levels or not team.any(seq is not None):
                 continue
