@@ -310,6 +310,10 @@ def test_config_errors_name_the_field():
         tiny_config(num_minibatchs=3)
     with pytest.raises(TrainConfigError, match="validation.seeds"):
         tiny_config(validation={"seeds": [0, 19]})  # evaluation seeds are never validation seeds
+    with pytest.raises(TrainConfigError, match="rule_levels"):
+        tiny_config(rule_levels=["uav"])
+    with pytest.raises(TrainConfigError, match="rule_levels.*nothing would be trained"):
+        tiny_config(rule_levels=["cca", "ba", "ua"])
 
 
 def test_set_overrides_read_yaml_and_name_a_malformed_item():

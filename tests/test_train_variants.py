@@ -80,3 +80,31 @@ def test_flat_mappo_trains_exports_and_runs_as_flat_mappo_dir(tmp_path):
     a = make_method(f"flat_mappo={tmp_path / 'policy'}", sc).run(3).metrics
     b = make_method(f"flat_mappo={tmp_path / 'policy'}", sc).run(3).metrics
     assert a["trajectory_sha256"] == b["trajectory_sha256"] and a["method"] == "flat_mappo"
+
+
+def test_rule_levels_play_the_scripted_rule_are_never_trained_and_export_as_the_rule(tmp_path):
+    """`rule_levels: [ua]` (hmappo_rule_ua.yaml): the UAs play the scripted rule and store no
+    transitions, their weights stay the initial ones, and the exported folder names the rule with no
+    UA file; `hmappo=DIR` then plays the rule for every UA and TorchScript for the levels above."""
+    from evaluation.methods import make_method
+    from hierarchy.runner import ScriptedPolicy
+    from training.policy_folder import TorchScriptPolicy, load_policy_folder
+
+    cfg = tiny("hmappo_rule_ua")
+    levels, sc = levels_for(cfg), scenario_for(cfg)
+    torch.manual_seed(cfg.seed)  # as train() seeds the initial weights
+    initial = build_models(cfg, levels, sc)["ua"].actors.state_dict()
+    result = train(cfg, tmp_path / "run", quiet=True, export=False)
+    last = result["last"]
+    assert "ua_samples" not in last and last["ba_samples"] > 0 and last["cca_samples"] > 0
+    trained = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)["models"]
+    assert all(torch.equal(trained["ua"]["actors"][k], v) for k, v in initial.items())
+    meta = export_run(tmp_path / "run", tmp_path / "policy", check_steps=40)
+    assert meta["levels"]["ua"]["actors"] == "rule" and meta["levels"]["ua"]["rule"] == "scripted"
+    assert not list((tmp_path / "policy").glob("ua*.pt"))
+    assert meta["export_check"]["decisions"]["ua"] == 0 < meta["export_check"]["decisions"]["ba"]
+    folder = load_policy_folder(tmp_path / "policy", levels, sc.name)
+    assert isinstance(folder.policy("ua", 3), ScriptedPolicy) and isinstance(folder.policy("ba", 0), TorchScriptPolicy)
+    a = make_method(f"hmappo={tmp_path / 'policy'}", sc).run(10000).metrics
+    b = make_method(f"hmappo={tmp_path / 'policy'}", sc).run(10000).metrics
+    assert a["trajectory_sha256"] == b["trajectory_sha256"] and a["J"] == a["J"]
