@@ -104,6 +104,11 @@ def table15(args) -> int:
                 folder_path = Path(tmp) / suite
                 export_random(folder_path, suite, args.seed)
             folder = load_policy_folder(folder_path, levels, suite)
+            rules = [lv for lv, entry in folder.meta["levels"].items() if entry["actors"] == "rule"]
+            if rules:
+                print(f"{folder_path}: level(s) {rules} play the scripted rule (rule_levels): no network to time",
+                      file=sys.stderr)
+                return 2
             specs = level_specs(levels, suite)
             n = {"cca": 1, "ba": sc.n_bases, "ua": sc.n_uavs}
             every = {"cca": 6, "ba": 2, "ua": 1}
