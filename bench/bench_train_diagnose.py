@@ -13,6 +13,10 @@
 3. Each level replaced by random masked play, the others as trained, argmax and sampled (seeded):
    validation J on `--seeds` (validation seeds only); then each level replaced by its scripted
    rule (the `scripted` method's, greedy), the others as trained.
+4. How much each level's choices can matter, whatever the run: one level random masked, the other
+   two playing their scripted rules, beside all three scripted.
+A level the run's config plays by its rule (`rule_levels`) plays the rule throughout and has no
+rows in 1 and 2.
 """
 
 from __future__ import annotations
@@ -31,8 +35,8 @@ import torch  # noqa: E402
 from hierarchy.runner import ScriptedPolicy  # noqa: E402
 from hierarchy.vec_env import LEVELS, HierarchyVecEnv  # noqa: E402
 from training.config import load_config  # noqa: E402
-from training.train import (Collector, build_models, levels_for, make_sequences, scenario_for,  # noqa: E402
-                            update_level, validate)
+from training.train import (Collector, build_models, levels_for, make_sequences, rule_actions,  # noqa: E402
+                            scenario_for, update_level, validate)
 
 
 def main(argv=None) -> int:
@@ -57,13 +61,17 @@ def main(argv=None) -> int:
              for lv, n in venv.n_agents.items()}
     picks = collections.Counter()
     top_share = {"trained": [], "scripted": []}  # per CCA decision with >= 2 slots assigned
-    rule = ScriptedPolicy("cca", levels.capacities_for(sc.name))
+    caps = levels.capacities_for(sc.name)
+    rule = ScriptedPolicy("cca", caps)
+    rules = {lv: ScriptedPolicy(lv, caps) for lv in cfg.rule_levels}
     for _ in range(args.steps):
         for lv in LEVELS:
             m, rows = models[lv], venv.observe(lv)
             actions = np.full((len(rows.env), m.heads.count), -1, np.int64)
             live = np.flatnonzero(~rows.null)
-            if live.size:
+            if live.size and lv in rules:
+                actions[live] = rule_actions(rules[lv], m.heads, rows.obs[live], rows.mask[live])
+            elif live.size:
                 et, at = torch.from_numpy(rows.env[live]), torch.from_numpy(rows.agent[live])
                 mask = torch.from_numpy(rows.mask[live])
                 with torch.no_grad():
@@ -94,10 +102,10 @@ def main(argv=None) -> int:
 
     small = msgspec.structs.replace(cfg, num_envs=8)
     collector = Collector(small, levels, sc, models)
-    transitions, table, _ = collector.collect(models)
+    transitions, table, _ = collector.collect(models, rules=rules)
     table = torch.from_numpy(table)
     gen = torch.Generator().manual_seed(0)
-    for lv in LEVELS:
+    for lv in transitions:
         m = models[lv]
         seq = make_sequences(transitions[lv], small, m, cfg.reward_clip.get(lv))
         if seq is None:
@@ -126,6 +134,12 @@ def main(argv=None) -> int:
             print(f"{'argmax' if greedy else 'sampled'}, {by} {list(replaced) or 'none'}: validation J median "
                   f"{r['val_J_median']:.1f}, mean {r['val_J_mean']:.1f}, containment {r['val_containment_mean']:.1f}% "
                   f"({r['val_seeds']})")
+    play = msgspec.structs.replace(cfg, rule_levels=(), validation=msgspec.structs.replace(cfg.validation, greedy=True,
+                                                                                          seeds=(lo, hi)))
+    for lv in ((), *((x,) for x in LEVELS)):
+        r = validate(models, play, levels, sc, replace_random=lv, replace_scripted=LEVELS)
+        print(f"rules, random {list(lv) or 'none'}, the other levels scripted: validation J median {r['val_J_median']:.1f}, "
+              f"mean {r['val_J_mean']:.1f}, containment {r['val_containment_mean']:.1f}% ({r['val_seeds']})")
     return 0
 
 
