@@ -134,8 +134,7 @@ def main(argv=None) -> int:
             print(f"{'argmax' if greedy else 'sampled'}, {by} {list(replaced) or 'none'}: validation J median "
                   f"{r['val_J_median']:.1f}, mean {r['val_J_mean']:.1f}, containment {r['val_containment_mean']:.1f}% "
                   f"({r['val_seeds']})")
-    play = msgspec.structs.replace(cfg, rule_levels=(), validation=msgspec.structs.replace(cfg.validation, greedy=True,
-                                                                                          seeds=(lo, hi)))
+    play = msgspec.structs.replace(cfg, validation=msgspec.structs.replace(cfg.validation, greedy=True, seeds=(lo, hi)))
     for lv in ((), *((x,) for x in LEVELS)):
         r = validate(models, play, levels, sc, replace_random=lv, replace_scripted=LEVELS)
         print(f"rules, random {list(lv) or 'none'}, the other levels scripted: validation J median {r['val_J_median']:.1f}, "
