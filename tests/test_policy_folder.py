@@ -96,6 +96,11 @@ def test_a_folder_for_another_spec_or_a_missing_file_is_refused(tmp_path):
     (tmp_path / "p" / "ua.pt").unlink()
     with pytest.raises(PolicyFolderError, match="names ua.pt, which is not there"):
         load_policy_folder(tmp_path / "p", levels, "static")
+    meta = json.loads((tmp_path / "p" / "policy.json").read_text())
+    meta["levels"]["ua"] = {**meta["levels"]["ua"], "actors": "rule", "rule": "greedy"}
+    (tmp_path / "p" / "policy.json").write_text(json.dumps(meta))
+    with pytest.raises(PolicyFolderError, match=r"`levels.ua.rule` is 'greedy', expected 'scripted'"):
+        load_policy_folder(tmp_path / "p", levels, "static")
     with pytest.raises(BadMethodValue, match="not a policy folder"):
         make_method(f"hmappo={tmp_path / 'nowhere'}", load_scenario("static"))
 

@@ -206,6 +206,34 @@ def test_a_rollout_is_cut_into_sequences_aligned_with_episode_resets(tmp_path):
         assert np.allclose(values.numpy()[target], seq["critic_value_old"][target], atol=1e-5)
 
 
+def test_a_rule_level_plays_its_rule_in_collection_whatever_its_weights(tmp_path):
+    """With `rule_levels: [ua]` the rollout is the same whatever the UA network holds (the rule
+    plays, and the UAs store nothing); with the UA network playing, other weights change it."""
+    from hierarchy.runner import ScriptedPolicy
+
+    def rollout(ua_seed, rule: bool):
+        cfg = tiny_config(tmp_path, rule_levels=["ua"] if rule else [])
+        levels, sc = levels_for(cfg), scenario_for(cfg)
+        torch.manual_seed(0)
+        models = build_models(cfg, levels, sc)
+        torch.manual_seed(ua_seed)
+        models["ua"] = build_models(cfg, levels, sc)["ua"]
+        with torch.no_grad():  # decisive logits (the initial head's are near uniform) in the policy that collects
+            for actor in models["ua"].behaviour:
+                actor.head.weight.normal_(std=10.0)
+        rules = {"ua": ScriptedPolicy("ua", levels.capacities_for(sc.name))} if rule else None
+        transitions, table, stats = Collector(cfg, levels, sc, models).collect(models, rules=rules)
+        return transitions, table, stats
+
+    a, table_a, stats_a = rollout(1, rule=True)
+    b, table_b, stats_b = rollout(2, rule=True)
+    assert "ua" not in a and np.array_equal(table_a, table_b) and stats_a["J"] == stats_b["J"]
+    assert np.array_equal(a["ba"]["action"], b["ba"]["action"])
+    _, table_c, _ = rollout(1, rule=False)
+    _, table_d, _ = rollout(2, rule=False)
+    assert not np.array_equal(table_c, table_d)
+
+
 # ---------------------------------------------------------------------------------- kickstarting
 def test_the_scripted_teachers_actions_are_feasible_and_its_own_greedy_picks(tmp_path):
     """Every level's teacher label, on real observations, is a feasible action on every head it
