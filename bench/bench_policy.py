@@ -1,6 +1,10 @@
-"""One agent's policy call at batch 1 on one torch thread, as a node makes it: the exported
-TorchScript deployment form (training/networks.py StepActor: two LSTMCells) beside the training
-form (nn.LSTM), per level, with randomly initialised weights of the paper's shape.
+"""One agent's policy call at batch 1 on one torch thread, as a node makes it (and, on static, the
+call of a level's agents batched in one): the exported
+TorchScript deployment form (training/networks.py StepActor: one product per LSTM layer, the UA's
+encoder folded into dense layers) beside the plain scripted form it replaced (the Actor's own
+encoder and one `nn.LSTMCell` per layer) and the eager training form, per level, with randomly
+initialised weights of the paper's shape. The forms are timed in alternating blocks, so a ratio
+between them is measured side by side.
 
     .venv/bin/python bench/bench_policy.py [--calls 3000] [--seed 0] [--table15] [--folder DIR]
 
@@ -26,11 +30,45 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch import Tensor, nn
 
 from hierarchy.config import load_levels
 from hierarchy.obs_spec import level_specs
-from training.networks import Actor, export_actor
+from training.networks import MASKED, Actor, export_actor
 from training.policy_folder import TorchScriptPolicy, use_one_thread
+
+
+class CellsForm(nn.Module):
+    """The plain deployment form, for comparison: the Actor's encoder, an nn.LSTMCell per layer, FC."""
+
+    def __init__(self, actor: Actor):
+        super().__init__()
+        self.encoder, self.fc, self.head, self.masked = actor.encoder, actor.fc, actor.head, MASKED
+        self.cells = nn.ModuleList()
+        for k in range(actor.layers):
+            cell = nn.LSTMCell(actor.lstm.input_size if k == 0 else actor.hidden, actor.hidden)
+            names = ("weight_ih", "weight_hh", "bias_ih", "bias_hh")
+            cell.load_state_dict({n: getattr(actor.lstm, f"{n}_l{k}") for n in names})
+            self.cells.append(cell)
+        self.hidden, self.layers = actor.hidden, actor.layers
+
+    @torch.jit.export
+    def initial_state(self, batch: int) -> tuple[Tensor, Tensor]:
+        z = torch.zeros(batch, self.layers, self.hidden)
+        return z, z.clone()
+
+    def forward(self, obs: Tensor, mask: Tensor, state: tuple[Tensor, Tensor]) -> tuple[Tensor, tuple[Tensor, Tensor]]:
+        h, c = state
+        x = self.encoder(obs)
+        hs: list[Tensor] = []
+        cs: list[Tensor] = []
+        k = 0
+        for cell in self.cells:
+            x, ck = cell(x, (h[:, k], c[:, k]))
+            hs.append(x)
+            cs.append(ck)
+            k += 1
+        return self.head(self.fc(x)).masked_fill(~mask, self.masked), (torch.stack(hs, 1), torch.stack(cs, 1))
 
 
 def timed(call, n: int) -> np.ndarray:
@@ -55,32 +93,40 @@ def main(argv=None) -> int:
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
     specs = level_specs(load_levels(), "static")
-    print(f"batch 1, {torch.get_num_threads()} torch thread, {args.calls} calls; load average "
+    agents = {"cca": 1, "ba": 3, "ua": 10}  # static's; a level's agents batched in one call
+    print(f"{torch.get_num_threads()} torch thread, {args.calls} calls per form; load average "
           f"{os.getloadavg()[0]:.1f}")
     with tempfile.TemporaryDirectory() as tmp:
         for level in ("cca", "ba", "ua"):
             spec = specs[level]
             actor = Actor(spec).eval()
             export_actor(actor, Path(tmp) / f"{level}.pt")
-            policy = TorchScriptPolicy(Path(tmp) / f"{level}.pt")  # as the node loads and calls it
-            obs = rng.random((1, spec["obs"]), dtype=np.float32)
-            mask = rng.random((1, spec["outputs"])) > 0.3
-            state = policy.initial_state(1)
-            eager_state = actor.initial_state(1)
-            o, m = torch.from_numpy(obs), torch.from_numpy(mask)
+            torch.jit.save(torch.jit.script(CellsForm(actor).eval()), str(Path(tmp) / f"{level}_cells.pt"))
+            # both loaded and called as a node loads and calls its policy
+            policy, cells = (TorchScriptPolicy(Path(tmp) / f"{level}{f}.pt") for f in ("", "_cells"))
+            for rows in sorted({1, agents[level]}):
+                obs = rng.random((rows, spec["obs"]), dtype=np.float32)
+                mask = rng.random((rows, spec["outputs"])) > 0.3
+                state = policy.initial_state(rows)
+                o, m = torch.from_numpy(obs), torch.from_numpy(mask)
 
-            def deployed():
-                policy(obs, mask, state)
-
-            def training_form():
-                with torch.inference_mode():
-                    actor(o, m, eager_state)
-            for fn in (deployed, training_form):  # warm-up (TorchScript profiles its first calls)
-                timed(fn, 200)
-            d, t = timed(deployed, args.calls), timed(training_form, args.calls)
-            print(f"{level:>3}: exported TorchScript (LSTMCells) median {np.median(d):.3f} ms, p99 "
-                  f"{np.percentile(d, 99):.3f} ms | training form (nn.LSTM) median {np.median(t):.3f} ms, p99 "
-                  f"{np.percentile(t, 99):.3f} ms | {sum(x.numel() for x in actor.parameters()):,} parameters")
+                def training_form():
+                    with torch.inference_mode():
+                        actor(o, m, state)
+                forms = {"exported": lambda: policy(obs, mask, state), "plain cells": lambda: cells(obs, mask, state),
+                         "training form": training_form}
+                times = {name: [] for name in forms}
+                for fn in forms.values():  # warm-up (TorchScript profiles its first calls)
+                    timed(fn, 200)
+                for _ in range(5):  # alternating blocks: the forms share the machine's drift
+                    for name, fn in forms.items():
+                        times[name].append(timed(fn, args.calls // 5))
+                med = {name: float(np.median(np.concatenate(t))) for name, t in times.items()}
+                p99 = {name: float(np.percentile(np.concatenate(t), 99)) for name, t in times.items()}
+                print(f"{level:>3} batch {rows:>2}: "
+                      + " | ".join(f"{name} median {med[name]:.3f} ms, p99 {p99[name]:.3f} ms" for name in forms)
+                      + f" | exported / plain cells {med['exported'] / med['plain cells']:.2f}"
+                      + f" | {sum(x.numel() for x in actor.parameters()):,} parameters")
     return 0
 
 

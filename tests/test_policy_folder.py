@@ -46,6 +46,29 @@ def test_the_exported_form_is_the_training_forms_math_with_explicit_state(level,
         assert torch.allclose(seq[:, -1], le, atol=1e-5)
 
 
+@pytest.mark.parametrize("level", ["ba", "ua"])
+def test_a_shared_actors_exported_agent_is_its_id_in_the_training_form(level, tmp_path):
+    """The id's code is folded into the first LSTM layer's bias, and the UA's encoder into dense
+    layers (the BA's is too large to pay): the same function as the training form with that id."""
+    torch.manual_seed(2)
+    spec = SPECS[level]
+    actor = Actor(spec, agents=4).eval()
+    module = export_actor(actor, tmp_path / "p.pt", agent=2)
+    assert module.encoder.original_name == ("DenseEncoder" if level == "ua" else "Encoder")
+    rng = np.random.default_rng(1)
+    s_eager, s_script = actor.initial_state(1), module.initial_state(1)
+    with torch.inference_mode():
+        for _ in range(30):
+            obs = torch.from_numpy(rng.random((1, spec["obs"]), dtype=np.float32))
+            mask = torch.from_numpy(rng.random((1, spec["outputs"])) > 0.3)
+            before = s_eager
+            le, s_eager = actor(obs, mask, s_eager, torch.tensor([2]))
+            ls, s_script = module(obs, mask, s_script)
+            assert torch.allclose(le, ls, atol=1e-5) and torch.allclose(s_eager[1], s_script[1], atol=1e-5)
+        other, _ = actor(obs, mask, before, torch.tensor([0]))
+        assert not torch.allclose(other, ls, atol=1e-5)  # another id gives other logits: a lost id would show
+
+
 def test_the_critic_values_a_sequence_once_for_every_agent():
     critic = Critic(load_levels().capacities_for("static").critic, agents=10)
     with torch.no_grad():

@@ -23,8 +23,10 @@ Two forms of the same weights:
   sequences (one `nn.LSTM` call over T steps, as PPO's recurrent mini-batches need; sequences are
   chunked at episode boundaries, so no reset happens inside one).
 - `StepActor` (`Actor.step_form()`), the deployment form that `export_actor` scripts to TorchScript:
-  the LSTM as two `nn.LSTMCell`s carrying the same weights. At batch 1 on one CPU thread a call to
-  `nn.LSTM` has a large fixed cost (oneDNN), two scripted cells much less (bench/bench_policy.py).
+  the same weights in fewer operations, since at batch 1 on one CPU thread each operation's fixed
+  cost is a large part of a call: each LSTM layer one product over [x, h] (`FusedLSTMCell`; a call
+  to `nn.LSTM` costs far more there, oneDNN's set-up), and the UA's small encoder folded into
+  three dense layers (`DenseEncoder`). The same function to float rounding.
 
 Critic, one per level, shared by its agents: input -> FC 512 -> 2-layer LSTM(512) -> FC 256/128/64 -> 1.
 
@@ -180,25 +182,90 @@ class Actor(nn.Module):
         return StepActor(self, agent) if self.core == "lstm" else StepMLPActor(self, agent)
 
 
+class FusedLSTMCell(nn.Module):
+    """One LSTM layer's step as one matrix product: [x, h] @ [W_ih; W_hh]^T + (b_ih + b_hh), then
+    the gates (i, f, g, o, PyTorch's order). `input_shift` (the agent id's code, added to the
+    layer's input) is folded into the bias: W_ih (x + a) = W_ih x + W_ih a."""
+
+    def __init__(self, lstm: nn.LSTM, k: int, input_shift: Tensor):
+        super().__init__()
+        w_ih, w_hh = getattr(lstm, f"weight_ih_l{k}").detach(), getattr(lstm, f"weight_hh_l{k}").detach()
+        bias = getattr(lstm, f"bias_ih_l{k}").detach() + getattr(lstm, f"bias_hh_l{k}").detach()
+        if k == 0:
+            bias = bias + w_ih @ input_shift
+        self.hidden = lstm.hidden_size
+        self.weight = nn.Parameter(torch.cat([w_ih, w_hh], 1).t().contiguous())  # (in + H, 4H), as addmm reads it
+        self.bias = nn.Parameter(bias)
+
+    def forward(self, x: Tensor, h: Tensor, c: Tensor) -> tuple[Tensor, Tensor]:
+        H = self.hidden
+        gates = torch.addmm(self.bias, torch.cat([x, h], 1), self.weight)
+        s = torch.sigmoid(gates)  # i, f and o; one call over all four beats three (g's is unused)
+        c = torch.addcmul(s[:, H:2 * H] * c, s[:, :H], torch.tanh(gates[:, 2 * H:3 * H]))
+        return s[:, 3 * H:] * torch.tanh(c), c
+
+
+class DenseEncoder(nn.Module):
+    """An Encoder folded into three dense layers, obs -> ReLU -> ReLU -> ReLU: every slot's two
+    convolutions and the vector MLP's three layers side by side in block-diagonal matrices, the
+    slots' third layer an identity (ReLU of a ReLU's output is itself). The same function; its
+    matrices hold zeros, so it pays only where the encoder is small (see StepActor)."""
+
+    def __init__(self, encoder: Encoder, obs: int):
+        super().__init__()
+        f = encoder.out_features
+        w = [torch.zeros(f, obs), torch.zeros(f, f), torch.zeros(f, f)]
+        b = [torch.zeros(f), torch.zeros(f), torch.zeros(f)]
+        o = 0
+        with torch.no_grad():
+            for cnn in encoder.slot_cnns:
+                for s in range(cnn.slots):
+                    rows = slice(o, o + cnn.channels)
+                    w[0][rows, cnn.offset + s * cnn.width:cnn.offset + (s + 1) * cnn.width] = cnn.conv1.weight
+                    b[0][rows] = cnn.conv1.bias
+                    w[1][rows, rows] = cnn.conv2.weight
+                    b[1][rows] = cnn.conv2.bias
+                    w[2][rows, rows] = torch.eye(cnn.channels)
+                    o += cnn.channels
+            v = slice(o, f)
+            w[0][v, encoder.vector_index] = encoder.mlp[0].weight
+            for k, layer in enumerate((encoder.mlp[0], encoder.mlp[2], encoder.mlp[4])):
+                if k:
+                    w[k][v, v] = layer.weight
+                b[k][v] = layer.bias
+        self.weights = nn.ParameterList([nn.Parameter(m.t().contiguous()) for m in w])
+        self.biases = nn.ParameterList([nn.Parameter(x) for x in b])
+
+    def forward(self, obs: Tensor) -> Tensor:
+        x = obs
+        for w, b in zip(self.weights, self.biases):
+            x = torch.relu(torch.addmm(b, x, w))
+        return x
+
+
 class StepActor(nn.Module):
-    """The deployment form: the Actor's weights with its LSTM as a stack of LSTMCells."""
+    """The deployment form: the Actor's weights in as few operations as a call at batch 1 allows,
+    since each costs microseconds of dispatch there, about what reading 0.1 MB of weights does:
+
+    - each LSTM layer one product (FusedLSTMCell);
+    - the encoder folded into three dense layers (DenseEncoder) where that adds few weights: when
+      the folded matrices hold at most a quarter of the LSTM's weights (the UA's 0.11 at every
+      scale; the BA's 0.65 and the CCA's 1.7-2.4 keep their own layers, whose zeros would cost more
+      reading than the operations saved; bench/bench_policy.py times both forms).
+
+    The same function as the training form up to float rounding (the export check compares them)."""
 
     def __init__(self, actor: Actor, agent: int = 0):
         super().__init__()
         self.hidden, self.layers = actor.hidden, actor.layers
         self.masked = MASKED
-        self.encoder = copy.deepcopy(actor.encoder)
-        self.register_buffer("agent_code", _agent_code(actor, agent))
+        f, lstm = actor.encoder.out_features, actor.lstm
+        folded = actor.spec["obs"] * f + 2 * f * f
+        small = folded * 4 <= sum(p.numel() for p in lstm.parameters())
+        self.encoder = DenseEncoder(actor.encoder, actor.spec["obs"]) if small else copy.deepcopy(actor.encoder)
+        self.cells = nn.ModuleList([FusedLSTMCell(lstm, k, _agent_code(actor, agent)) for k in range(actor.layers)])
         self.fc = copy.deepcopy(actor.fc)
         self.head = copy.deepcopy(actor.head)
-        cells = []
-        for k in range(actor.layers):
-            cell = nn.LSTMCell(actor.lstm.input_size if k == 0 else actor.hidden, actor.hidden)
-            with torch.no_grad():
-                for name in ("weight_ih", "weight_hh", "bias_ih", "bias_hh"):
-                    getattr(cell, name).copy_(getattr(actor.lstm, f"{name}_l{k}"))
-            cells.append(cell)
-        self.cells = nn.ModuleList(cells)
 
     @torch.jit.export
     def initial_state(self, batch: int) -> tuple[Tensor, Tensor]:
@@ -207,15 +274,14 @@ class StepActor(nn.Module):
 
     def forward(self, obs: Tensor, mask: Tensor, state: tuple[Tensor, Tensor]) -> tuple[Tensor, tuple[Tensor, Tensor]]:
         h, c = state
-        x = self.encoder(obs) + self.agent_code
+        x = self.encoder(obs)
         hs: list[Tensor] = []
         cs: list[Tensor] = []
         k = 0
         for cell in self.cells:
-            hk, ck = cell(x, (h[:, k], c[:, k]))
-            hs.append(hk)
+            x, ck = cell(x, h[:, k], c[:, k])
+            hs.append(x)
             cs.append(ck)
-            x = hk
             k += 1
         logits = self.head(self.fc(x)).masked_fill(~mask, self.masked)
         return logits, (torch.stack(hs, 1), torch.stack(cs, 1))
