@@ -39,11 +39,13 @@ from training.policy_folder import TorchScriptPolicy, use_one_thread
 
 
 class CellsForm(nn.Module):
-    """The plain deployment form, for comparison: the Actor's encoder, an nn.LSTMCell per layer, FC."""
+    """The plain deployment form, for comparison, as exported until commit 45bfadb: the Actor's
+    encoder plus the agent id's code (zeros here), an nn.LSTMCell per layer, FC."""
 
     def __init__(self, actor: Actor):
         super().__init__()
         self.encoder, self.fc, self.head, self.masked = actor.encoder, actor.fc, actor.head, MASKED
+        self.register_buffer("agent_code", torch.zeros(actor.encoder.out_features))
         self.cells = nn.ModuleList()
         for k in range(actor.layers):
             cell = nn.LSTMCell(actor.lstm.input_size if k == 0 else actor.hidden, actor.hidden)
@@ -59,7 +61,7 @@ class CellsForm(nn.Module):
 
     def forward(self, obs: Tensor, mask: Tensor, state: tuple[Tensor, Tensor]) -> tuple[Tensor, tuple[Tensor, Tensor]]:
         h, c = state
-        x = self.encoder(obs)
+        x = self.encoder(obs) + self.agent_code
         hs: list[Tensor] = []
         cs: list[Tensor] = []
         k = 0
@@ -110,7 +112,7 @@ def main(argv=None) -> int:
                 state = policy.initial_state(rows)
                 o, m = torch.from_numpy(obs), torch.from_numpy(mask)
 
-                def training_form():
+                def training_form():  # the module alone: no numpy conversions, which the other two pay
                     with torch.inference_mode():
                         actor(o, m, state)
                 forms = {"exported": lambda: policy(obs, mask, state), "plain cells": lambda: cells(obs, mask, state),

@@ -74,13 +74,14 @@ class BaRule(ScriptedPolicy):
             else:  # soonest_pair: straight there with water, else by way of the best lake
                 src = obs[r, o_src:o_src + BA.SRC_W * n_src].reshape(n_src, BA.SRC_W)
                 src = src[src[:, BA.SRC_Q] > 0]
-                cost = np.hypot(u[:, None, BA.UAV_DX] - hx, u[:, None, BA.UAV_DY] - hy)
+                direct = np.hypot(u[:, None, BA.UAV_DX] - hx, u[:, None, BA.UAV_DY] - hy)
+                via = np.full_like(direct, np.inf)  # no lake: an empty UAV cannot drop
                 if len(src):
                     to_src = np.hypot(u[:, None, BA.UAV_DX] - src[:, BA.SRC_DX],
                                       u[:, None, BA.UAV_DY] - src[:, BA.SRC_DY])
                     on = np.hypot(src[:, None, BA.SRC_DX] - hx, src[:, None, BA.SRC_DY] - hy)
                     via = (to_src[:, :, None] + on[None]).min(axis=1)
-                    cost = np.where(u[:, None, BA.UAV_WATER] > 0, cost, via)
+                cost = np.where(u[:, None, BA.UAV_WATER] > 0, direct, via)
                 i, h = np.unravel_index(int(np.argmin(cost)), cost.shape)
             logits[r, uav[i]] = 0.0
             logits[r, n_uav + hot[h]] = 0.0

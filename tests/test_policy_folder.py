@@ -39,7 +39,8 @@ def test_the_exported_form_is_the_training_forms_math_with_explicit_state(level,
             obs_seq.append(obs), mask_seq.append(mask)
             le, s_eager = actor(obs, mask, s_eager)
             ls, s_script = module(obs, mask, s_script)
-            assert torch.allclose(le, ls, atol=1e-5) and torch.allclose(s_eager[0], s_script[0], atol=1e-5)
+            assert torch.allclose(le, ls, atol=1e-5)
+            assert all(torch.allclose(e, s, atol=1e-5) for e, s in zip(s_eager, s_script))
             assert (ls[~mask] == MASKED).all() and (ls[mask] > MASKED / 2).all()
         # one nn.LSTM call over the sequence (training) gives the same as stepping
         seq, _ = actor.forward_sequence(torch.stack(obs_seq, 1), torch.stack(mask_seq, 1), actor.initial_state(2))
@@ -56,17 +57,30 @@ def test_a_shared_actors_exported_agent_is_its_id_in_the_training_form(level, tm
     module = export_actor(actor, tmp_path / "p.pt", agent=2)
     assert module.encoder.original_name == ("DenseEncoder" if level == "ua" else "Encoder")
     rng = np.random.default_rng(1)
-    s_eager, s_script = actor.initial_state(1), module.initial_state(1)
+    s_eager, s_script = actor.initial_state(2), module.initial_state(2)
     with torch.inference_mode():
         for _ in range(30):
-            obs = torch.from_numpy(rng.random((1, spec["obs"]), dtype=np.float32))
-            mask = torch.from_numpy(rng.random((1, spec["outputs"])) > 0.3)
+            obs = torch.from_numpy(rng.random((2, spec["obs"]), dtype=np.float32))
+            mask = torch.from_numpy(rng.random((2, spec["outputs"])) > 0.3)
             before = s_eager
-            le, s_eager = actor(obs, mask, s_eager, torch.tensor([2]))
+            le, s_eager = actor(obs, mask, s_eager, torch.tensor([2, 2]))
             ls, s_script = module(obs, mask, s_script)
-            assert torch.allclose(le, ls, atol=1e-5) and torch.allclose(s_eager[1], s_script[1], atol=1e-5)
-        other, _ = actor(obs, mask, before, torch.tensor([0]))
+            assert torch.allclose(le, ls, atol=1e-5)
+            assert all(torch.allclose(e, s, atol=1e-5) for e, s in zip(s_eager, s_script))
+        other, _ = actor(obs, mask, before, torch.tensor([0, 0]))
         assert not torch.allclose(other, ls, atol=1e-5)  # another id gives other logits: a lost id would show
+
+
+@pytest.mark.parametrize("level", ["cca", "ba"])
+def test_a_large_encoder_folded_is_the_same_function(level):
+    """DenseEncoder on the BA's and CCA's encoders (the export keeps theirs; the fold is general)."""
+    from training.networks import DenseEncoder
+    torch.manual_seed(3)
+    spec = SPECS[level]
+    encoder = Actor(spec).encoder.eval()
+    obs = torch.rand(3, spec["obs"])
+    with torch.inference_mode():
+        assert torch.allclose(DenseEncoder(encoder, spec["obs"])(obs), encoder(obs), atol=1e-5)
 
 
 def test_the_critic_values_a_sequence_once_for_every_agent():

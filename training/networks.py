@@ -25,8 +25,9 @@ Two forms of the same weights:
 - `StepActor` (`Actor.step_form()`), the deployment form that `export_actor` scripts to TorchScript:
   the same weights in fewer operations, since at batch 1 on one CPU thread each operation's fixed
   cost is a large part of a call: each LSTM layer one product over [x, h] (`FusedLSTMCell`; a call
-  to `nn.LSTM` costs far more there, oneDNN's set-up), and the UA's small encoder folded into
-  three dense layers (`DenseEncoder`). The same function to float rounding.
+  to `nn.LSTM` costs far more there, oneDNN's set-up), and a small encoder (the UA's at the
+  paper's sizes) folded into three dense layers (`DenseEncoder`). The same function to float
+  rounding.
 
 Critic, one per level, shared by its agents: input -> FC 512 -> 2-layer LSTM(512) -> FC 256/128/64 -> 1.
 
