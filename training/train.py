@@ -145,6 +145,10 @@ def _worker(rank: int, size: int, port: int, results, args: tuple) -> None:
         result = _train(Team(rank, size), *args)
         if rank == 0:
             results.put(result)
+        # both done (worker 0 saves and exports last) before either tears the group down: a
+        # worker that destroyed it while the other still held its connections was seen to abort
+        # ("terminate called without an active exception", 1 run in 8 under load)
+        dist.barrier()
     finally:
         dist.destroy_process_group()
 
