@@ -178,20 +178,27 @@ def scripted_logits(obs: np.ndarray, mask: np.ndarray, n_uav_obs: int) -> np.nda
         uav = np.flatnonzero(mask[r, :n_uav_obs])
         if hot.size == 0 or uav.size == 0:
             continue
-        h = hot[0]
-        hx, hy = obs[r, HOT_W * h], obs[r, HOT_W * h + 1]
+        h = hot[:1]
         u = obs[r, o_uav:o_src].reshape(n_uav_obs, UAV_W)[uav]
         src = obs[r, o_src:o_src + SRC_W * n_src_obs].reshape(n_src_obs, SRC_W)
-        src = src[src[:, SRC_Q] > 0]  # padded slots have quality 0
-        direct = np.hypot(u[:, UAV_DX] - hx, u[:, UAV_DY] - hy)
-        via = np.full(len(uav), np.inf)
-        if len(src):
-            via = (np.hypot(u[:, UAV_DX, None] - src[None, :, SRC_DX], u[:, UAV_DY, None] - src[None, :, SRC_DY])
-                   + np.hypot(src[None, :, SRC_DX] - hx, src[None, :, SRC_DY] - hy)).min(axis=1)
-        cost = np.where(u[:, UAV_WATER] > 0, direct, via)
-        logits[r, uav[np.argmin(cost)]] = 0.0
-        logits[r, n_uav_obs + h] = 0.0
+        cost = drop_distances(u, src, obs[r, HOT_W * h], obs[r, HOT_W * h + 1])
+        logits[r, uav[np.argmin(cost[:, 0])]] = 0.0
+        logits[r, n_uav_obs + h[0]] = 0.0
     return logits
+
+
+def drop_distances(u: np.ndarray, src: np.ndarray, hx: np.ndarray, hy: np.ndarray) -> np.ndarray:
+    """(UAVs, hotspots) distance each UAV (rows of the UAV group) flies to drop on each hotspot
+    (relative positions hx, hy): straight there if it carries water, else by way of the best lake
+    of the source group's rows `src` (padded slots, quality 0, skipped); inf with no lake."""
+    src = src[src[:, SRC_Q] > 0]
+    direct = np.hypot(u[:, UAV_DX, None] - hx, u[:, UAV_DY, None] - hy)
+    via = np.full(direct.shape, np.inf)
+    if len(src):
+        to_src = np.hypot(u[:, UAV_DX, None] - src[:, SRC_DX], u[:, UAV_DY, None] - src[:, SRC_DY])
+        on = np.hypot(src[:, SRC_DX, None] - hx, src[:, SRC_DY, None] - hy)
+        via = (to_src[:, :, None] + on[None]).min(axis=1)
+    return np.where(u[:, UAV_WATER, None] > 0, direct, via)
 
 
 def reward_weights(cfg) -> np.ndarray:

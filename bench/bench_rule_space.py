@@ -71,24 +71,16 @@ class BaRule(ScriptedPolicy):
             if self.matching == "uav_first":
                 i = int(np.flatnonzero(u[:, BA.UAV_WATER] > 0)[0]) if (u[:, BA.UAV_WATER] > 0).any() else 0
                 h = int(np.argmin(np.hypot(hx - u[i, BA.UAV_DX], hy - u[i, BA.UAV_DY])))
-            else:  # soonest_pair: straight there with water, else by way of the best lake
+            else:  # soonest_pair: the scripted rule's distance, over every pending hotspot
                 src = obs[r, o_src:o_src + BA.SRC_W * n_src].reshape(n_src, BA.SRC_W)
-                src = src[src[:, BA.SRC_Q] > 0]
-                direct = np.hypot(u[:, None, BA.UAV_DX] - hx, u[:, None, BA.UAV_DY] - hy)
-                via = np.full_like(direct, np.inf)  # no lake: an empty UAV cannot drop
-                if len(src):
-                    to_src = np.hypot(u[:, None, BA.UAV_DX] - src[:, BA.SRC_DX],
-                                      u[:, None, BA.UAV_DY] - src[:, BA.SRC_DY])
-                    on = np.hypot(src[:, None, BA.SRC_DX] - hx, src[:, None, BA.SRC_DY] - hy)
-                    via = (to_src[:, :, None] + on[None]).min(axis=1)
-                cost = np.where(u[:, None, BA.UAV_WATER] > 0, direct, via)
+                cost = BA.drop_distances(u, src, hx, hy)
                 i, h = np.unravel_index(int(np.argmin(cost)), cost.shape)
             logits[r, uav[i]] = 0.0
             logits[r, n_uav + hot[h]] = 0.0
         return logits, state
 
 
-def hierarchy_js(scenario, levels, seeds, cca=None, ba=None) -> np.ndarray:
+def hierarchy_runs(scenario, levels, seeds, cca=None, ba=None) -> list[dict]:
     env = HierarchicalEnv(scenario, levels)
     policies = {lv: ScriptedPolicy(lv, env.caps) for lv in LEVELS}
     if cca is not None:
@@ -129,13 +121,13 @@ def main(argv=None) -> int:
     rows = [(name, [with_bases_per_hotspot(make_method(name, scenario).run(s, record=True)) for s in seeds])
             for name in ("reference", "greedy")]
     rows.append(("scripted (CCA every 6 steps, BA every 2, cycle 1, BA most urgent first)",
-                 hierarchy_js(scenario, levels, seeds)))
+                 hierarchy_runs(scenario, levels, seeds)))
     for cca, ba in ((6, 1), (2, 1), (1, 1)):
-        rows.append((f"scripted, CCA every {cca}, BA every {ba}", hierarchy_js(scenario, every(cca, ba), seeds)))
+        rows.append((f"scripted, CCA every {cca}, BA every {ba}", hierarchy_runs(scenario, every(cca, ba), seeds)))
     for cycle in (0.0, 0.5, 2.0):
-        rows.append((f"scripted, CCA cycle {cycle:g}", hierarchy_js(scenario, levels, seeds, cca=cycle)))
+        rows.append((f"scripted, CCA cycle {cycle:g}", hierarchy_runs(scenario, levels, seeds, cca=cycle)))
     for matching in ("uav_first", "soonest_pair"):
-        rows.append((f"scripted, BA {matching}", hierarchy_js(scenario, levels, seeds, ba=matching)))
+        rows.append((f"scripted, BA {matching}", hierarchy_runs(scenario, levels, seeds, ba=matching)))
     print(f"{args.suite}, seeds {args.seeds}: comprehensive cost J\n")
     print("| rules | J median [IQR] | mean | timed out | mission time median (min) | drops median | fuel median (t) "
           "| hotspots dropped on by UAVs of 2+ bases |\n|---|---|---|---|---|---|---|---|")
