@@ -30,12 +30,13 @@ import numpy as np  # noqa: E402
 
 from base_node import ba as BA  # noqa: E402
 from command_center_node import cca as CCA  # noqa: E402
+from evaluation.harness import parse_seeds  # noqa: E402
 from evaluation.methods import make_method  # noqa: E402
 from hierarchy.config import load_levels  # noqa: E402
 from hierarchy.env import LEVELS, HierarchicalEnv  # noqa: E402
 from hierarchy.runner import HierarchyMethod, ScriptedPolicy, run_hierarchy  # noqa: E402
 from sim_node import core as C  # noqa: E402
-from sim_node.scenario import load_scenario  # noqa: E402
+from sim_node.scenario import ScenarioError, load_scenario  # noqa: E402
 
 
 class CcaRule(ScriptedPolicy):
@@ -106,13 +107,18 @@ def with_bases_per_hotspot(result) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--suite", default="static")
-    p.add_argument("--seeds", default="10000-10019")
+    p.add_argument("--seeds", default="10000-10019", help="validation seeds: A-B or A,B,C")
     args = p.parse_args(argv)
-    lo, hi = (int(x) for x in args.seeds.split("-"))
-    if lo < 10000:
+    try:
+        seeds = parse_seeds(None, args.seeds, None)
+    except ValueError as e:
+        p.error(str(e))
+    if min(seeds) < 10000:
         p.error("--seeds: validation seeds (10000+) only")
-    seeds = range(lo, hi + 1)
-    scenario = load_scenario(args.suite)
+    try:
+        scenario = load_scenario(args.suite)
+    except ScenarioError as e:
+        p.error(f"--suite: {e}")
     levels = load_levels()
 
     def every(cca: int, ba: int):
