@@ -87,8 +87,12 @@ def main(argv=None) -> int:
     p.add_argument("--calls", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--table15", action="store_true", help="the per-step decision time of all levels, per scale")
-    p.add_argument("--folder", help="a policy folder to time (its suite's capacities); default random weights")
+    p.add_argument("--folder", help="with --table15: a policy folder to time (its suite's capacities); default random weights")
     args = p.parse_args(argv)
+    if args.calls < 5:
+        p.error(f"--calls: at least 5 (the forms are timed in five alternating blocks), got {args.calls}")
+    if args.folder and not args.table15:
+        p.error("--folder: times a folder with --table15 only")
     if args.table15:
         return table15(args)
     use_one_thread()
