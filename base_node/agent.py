@@ -9,7 +9,7 @@ import numpy as np
 
 from base_node import ba as BA
 from firefight_msgs_json import BaSummary, BaTask, CcaAssignment, EpisodeLayout, UavStatus, WorldState
-from hierarchy.agent import Agent, Turn, ba_decides, cca_decides
+from firefight.levels.agent import Agent, Turn, ba_decides, cca_decides
 from sim_node import core as C
 
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hierarchy.slots import hotspot_order
+from firefight.levels.slots import hotspot_order
 from sim_node import core as C
 
 # observation layout: per hotspot slot, per UAV slot, per source slot, then the base status

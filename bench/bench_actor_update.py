@@ -17,13 +17,12 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import torch  # noqa: E402
+import torch
 
-from hierarchy.config import load_levels  # noqa: E402
-from hierarchy.obs_spec import level_specs  # noqa: E402
-from training.networks import Actor  # noqa: E402
+from firefight.levels.config import load_levels
+from firefight.levels.obs_spec import level_specs
+from firefight.training.networks import Actor
 
 T, AGENTS = 20, 10
 

@@ -22,9 +22,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "ros2_ws"))
 
-from firefight_ros.graph import Graph, GraphConfig  # noqa: E402
+from firefight_ros.graph import Graph, GraphConfig
 
 CONFIGS = [  # (label, policy kind, composed)
     ("TorchScript, one process per node", "torchscript", False),
@@ -87,7 +86,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     policy = args.policy
     if policy is None:
-        from training.export import export_random
+        from firefight.training.export import export_random
         policy = tempfile.mkdtemp(prefix="bench-policy-")
         export_random(policy, "static", seed=0)
     rows = []

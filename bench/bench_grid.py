@@ -4,7 +4,7 @@
 
 For every scale, each seed's layout is rasterised (100 m cells) and the shortest route between
 every pair of sites (bases, sources, hotspots) is searched with
-  - `GridAStar` (baselines/grid_astar.py; no corner cutting),
+  - `GridAStar` (firefight/baselines/grid_astar.py; no corner cutting),
   - tcod's A* (`tcod.path.Pathfinder` over a `SimpleGraph` with the same 70/99 step costs; tcod lets
     a diagonal move cut a corner, so its lengths can be a little shorter),
 and one full tcod `dijkstra2d` distance map is timed, as the distance-map design would build per
@@ -22,8 +22,8 @@ import time
 import numpy as np
 import tcod.path
 
-from baselines.astar_greedy import AStarGreedyPolicy
-from baselines.grid_astar import DIAG, SIDE, GridAStar
+from firefight.baselines.astar_greedy import AStarGreedyPolicy
+from firefight.baselines.grid_astar import DIAG, SIDE, GridAStar
 from sim_node import core as C
 from sim_node.scenario import load_scenario
 

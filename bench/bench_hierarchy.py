@@ -47,7 +47,7 @@ def _pick(turn, caps, gen):
 
 
 def per_agent(episodes: int) -> dict:
-    from hierarchy.env import HierarchicalEnv
+    from firefight.runtime.env import HierarchicalEnv
     from sim_node.scenario import load_scenario
     env = HierarchicalEnv(load_scenario("static"))
     gen = np.random.default_rng(0)
@@ -78,7 +78,7 @@ def _batched_actions(level, rows, caps, gen):
 
 
 def batched(batch: int, total: int) -> dict:
-    from hierarchy.vec_env import HierarchyVecEnv
+    from firefight.runtime.vec_env import HierarchyVecEnv
     from sim_node.scenario import load_scenario
     venv = HierarchyVecEnv(load_scenario("static"), batch, seed=0)
     gen = np.random.default_rng(0)
@@ -107,7 +107,9 @@ def against(rev: str, episodes: int) -> dict:
             # numba's cache folders are keyed by the kernels' sources, so REV's share this tree's root
             cache = os.environ.get("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
             env = dict(os.environ, PYTHONPATH=str(tree), NUMBA_CACHE_DIR=cache)
-            code = (f"import sys, json; sys.path.insert(0, {str(ROOT / 'bench')!r}); import bench_hierarchy as b; "
+            code = ("import importlib.util, json; "
+                    f"spec = importlib.util.spec_from_file_location('b', {str(ROOT / 'bench' / 'bench_hierarchy.py')!r}); "
+                    "b = importlib.util.module_from_spec(spec); spec.loader.exec_module(b); "
                     f"print(json.dumps(b.per_agent({episodes})))")
             out = subprocess.run([sys.executable, "-c", code], cwd=tree, env=env, check=True,
                                  capture_output=True, text=True)

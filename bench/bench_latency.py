@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evaluation.methods import make_method
+from firefight.evaluation.methods import make_method
 from sim_node.scenario import load_scenario
 
 PAPER_MS = {  # Table 15 as the text gives it (small -> large; medium not given)
@@ -43,8 +43,8 @@ PAPER_MS = {  # Table 15 as the text gives it (small -> large; medium not given)
     "hmappo": {"scale-small": 0.63, "scale-large": 0.79},  # the paper's H-MAPPO-LSTM, RTX 4090 workstation
 }
 INTERVAL = {"greedy": 6, "astar_greedy": 6, "scripted": 1, "ga": 6, "optimizer": 6, "hmappo": 1}
-GOAL_SHARE = {"astar_greedy": 0.5, "ga": 1.0}  # issue 4: A*+Greedy <= half the paper's; issue 12: GA <= the paper's
-GOAL_MS = {"hmappo": 0.5}  # issue 10: <= 0.5 ms per step at every scale on this CPU, observations included
+GOAL_SHARE = {"astar_greedy": 0.5, "ga": 1.0}  # A*+Greedy <= half the paper's; GA <= the paper's
+GOAL_MS = {"hmappo": 0.5}  # <= 0.5 ms per step at every scale on this CPU, observations included
 METHODS = ("greedy", "astar_greedy", "scripted", "ga", "optimizer")
 
 
@@ -60,7 +60,7 @@ def measure(method_name: str, suite: str, seeds: list[int]) -> dict:
     sc = load_scenario(suite)
     name = method_name.partition("=")[0]
     if method_name == "hmappo=random":  # the paper's shape, random weights, this scale's capacities
-        from training.export import export_random
+        from firefight.training.export import export_random
         folder = Path(_RANDOM_FOLDERS.name) / suite
         export_random(folder, suite, 0)
         method_name = f"hmappo={folder}"

@@ -2,7 +2,7 @@
 
     python bench/bench_levels.py [--steps 200] [--seed 0] [--repeat 3]
 
-Runs a scripted static episode through the bus (hierarchy/env.py), where every agent (1 CCA, 3 BAs,
+Runs a scripted static episode through the bus (firefight/runtime/env.py), where every agent (1 CCA, 3 BAs,
 10 UAs) keeps its own world view rebuilt from messages, as the ROS nodes do, and times:
   (a) every agent taking in the step's world state (a second set of 14 agents, reset from the same
       layout, is fed each world state, so the intake is timed alone);
@@ -17,8 +17,8 @@ import os
 import time
 
 from firefight_msgs_json import WorldState, decode, encode
-from hierarchy.env import LEVELS, HierarchicalEnv
-from hierarchy.runner import scripted
+from firefight.runtime.env import LEVELS, HierarchicalEnv
+from firefight.runtime.runner import scripted
 from sim_node.scenario import load_scenario
 
 

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from baselines.ga import final_population_errors, load_ga_config
-from evaluation.harness import parse_seeds
+from firefight.baselines.ga import final_population_errors, load_ga_config
+from firefight.evaluation.harness import parse_seeds
 from sim_node.scenario import load_scenario
 
 COMPONENTS = ("time", "fire", "fuel")

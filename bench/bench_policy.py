@@ -32,10 +32,10 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from hierarchy.config import load_levels
-from hierarchy.obs_spec import level_specs
-from training.networks import MASKED, Actor, export_actor
-from training.policy_folder import TorchScriptPolicy, use_one_thread
+from firefight.levels.config import load_levels
+from firefight.levels.obs_spec import level_specs
+from firefight.training.networks import MASKED, Actor, export_actor
+from firefight.policies import TorchScriptPolicy, use_one_thread
 
 
 class CellsForm(nn.Module):
@@ -139,8 +139,8 @@ def main(argv=None) -> int:
 def table15(args) -> int:
     """Table-15 metric per scale: mean decision time of all levels per simulation step."""
     from sim_node.scenario import load_scenario
-    from training.export import export_random
-    from training.policy_folder import load_policy_folder
+    from firefight.training.export import export_random
+    from firefight.policies import load_policy_folder
     use_one_thread()
     rng = np.random.default_rng(args.seed)
     levels = load_levels()

@@ -3,7 +3,7 @@
     .venv/bin/python bench/bench_rule_space.py [--suite static] [--seeds 10000-10019]
 
 No network is involved. Beside `reference` and `greedy` (sim-level rules, not hierarchies) on the
-same seeds, the `scripted` hierarchy (hierarchy/runner.py::ScriptedPolicy) with one thing changed:
+same seeds, the `scripted` hierarchy (firefight/runtime/runner.py::ScriptedPolicy) with one thing changed:
 
 - the decision intervals (levels.yaml `intervals`; the paper's: CCA every 6 steps, BA every 2);
 - the CCA rule's load-balance weight (`cycle` of command_center_node/cca.py::scripted_logits; 1 is
@@ -23,20 +23,20 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import msgspec  # noqa: E402
-import numpy as np  # noqa: E402
+import msgspec
+import numpy as np
 
-from base_node import ba as BA  # noqa: E402
-from command_center_node import cca as CCA  # noqa: E402
-from evaluation.harness import parse_seeds  # noqa: E402
-from evaluation.methods import make_method  # noqa: E402
-from hierarchy.config import load_levels  # noqa: E402
-from hierarchy.env import LEVELS, HierarchicalEnv  # noqa: E402
-from hierarchy.runner import HierarchyMethod, ScriptedPolicy, run_hierarchy  # noqa: E402
-from sim_node import core as C  # noqa: E402
-from sim_node.scenario import ScenarioError, load_scenario  # noqa: E402
+from base_node import ba as BA
+from command_center_node import cca as CCA
+from firefight.evaluation.harness import parse_seeds
+from firefight.evaluation.methods import make_method
+from firefight.levels.config import load_levels
+from firefight.runtime.env import LEVELS, HierarchicalEnv
+from firefight.policies import ScriptedPolicy
+from firefight.runtime.runner import HierarchyMethod, run_hierarchy
+from sim_node import core as C
+from sim_node.scenario import ScenarioError, load_scenario
 
 
 class CcaRule(ScriptedPolicy):

@@ -108,7 +108,7 @@ def _install() -> None:
 
 def run_one(task) -> dict:
     suite, method, rules, seed, near_km = task
-    from evaluation.methods import make_method
+    from firefight.evaluation.methods import make_method
     if C.FireFightSim.step.__name__ != "recorded":
         _install()
     rec = _recorder[0] = Recorder(near_km)

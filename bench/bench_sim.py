@@ -3,7 +3,7 @@
     python bench/bench_sim.py [--episodes 20] [--batch 64] [--suite static]
 
 Times `FireFightSim.step` alone (the policy is timed apart), single environment and a batch,
-pinned to one core, after a warm-up that loads the numba cache. Goal (issue 2): >= 20,000 steps/s
+pinned to one core, after a warm-up that loads the numba cache. Goal: >= 20,000 steps/s
 single and >= 200,000 env-steps/s batched. Also reports reset cost and how much of the time the
 UAVs were airborne, since the goal is stated "with every UAV airborne".
 """
@@ -15,7 +15,7 @@ import os
 import time
 
 
-from baselines.reference import ReferencePolicy
+from firefight.baselines.reference import ReferencePolicy
 from sim_node import core as C
 from sim_node.scenario import load_scenario
 

@@ -20,12 +20,11 @@ import sys
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from training.config import TrainConfigError, load_config, parse_overrides  # noqa: E402
-from training.train import train  # noqa: E402
+from firefight.training.config import TrainConfigError, load_config, parse_overrides
+from firefight.training.train import train
 
 
 def main(argv=None) -> int:

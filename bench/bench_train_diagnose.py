@@ -26,16 +26,15 @@ import collections
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import msgspec  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+import msgspec
+import numpy as np
+import torch
 
-from hierarchy.runner import ScriptedPolicy  # noqa: E402
-from hierarchy.vec_env import LEVELS, HierarchyVecEnv  # noqa: E402
-from training.config import load_config  # noqa: E402
-from training.train import (Collector, build_models, levels_for, make_sequences, rule_actions,  # noqa: E402
+from firefight.policies import ScriptedPolicy
+from firefight.runtime.vec_env import LEVELS, HierarchyVecEnv
+from firefight.training.config import load_config
+from firefight.training.train import (Collector, build_models, levels_for, make_sequences, rule_actions,
                             scenario_for, update_level, validate)
 
 

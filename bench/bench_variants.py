@@ -24,13 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
-from baselines.ga import GAPolicy, load_ga_config
-from baselines.optimizer import AssignmentPolicy, RoutingPolicy, load_optimizer_config
-from evaluation.harness import parse_seeds
+from firefight.baselines.ga import GAPolicy, load_ga_config
+from firefight.baselines.optimizer import AssignmentPolicy, RoutingPolicy, load_optimizer_config
+from firefight.evaluation.harness import parse_seeds
 from sim_node.episode import run_episode
 from sim_node.scenario import load_scenario
 
-BUDGET_MULTIPLIER = 10  # issue 12: J at 10x the iteration budget
+BUDGET_MULTIPLIER = 10  # J at 10x the iteration budget
 
 
 def make(variant: str):

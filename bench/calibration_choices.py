@@ -19,8 +19,8 @@ from pathlib import Path
 
 import yaml
 
-from evaluation.calibrate import bootstrap, calibrate, paper_rows, verdict
-from evaluation.harness import parse_seeds
+from firefight.evaluation.calibrate import bootstrap, calibrate, paper_rows, verdict
+from firefight.evaluation.harness import parse_seeds
 
 LAYOUTS = [  # (name, water overrides)
     ("every pair, bound", {"base_distance_rule": "every_pair", "fire_distance_km": [0, 75]}),

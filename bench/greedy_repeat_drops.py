@@ -14,8 +14,8 @@ import argparse
 
 import numpy as np
 
-from baselines.greedy import GreedyPolicy
-from evaluation.harness import parse_seeds
+from firefight.baselines.greedy import GreedyPolicy
+from firefight.evaluation.harness import parse_seeds
 from sim_node import core as C
 from sim_node.episode import run_episode
 from sim_node.scenario import load_scenario

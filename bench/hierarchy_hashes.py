@@ -26,7 +26,7 @@ METHODS = ("scripted", "random")
 
 def episode_hash(task) -> tuple:
     suite, method, seed = task
-    from evaluation.methods import make_method
+    from firefight.evaluation.methods import make_method
     return suite, method, seed, make_method(method, load_scenario(suite)).run(seed).metrics["trajectory_sha256"]
 
 

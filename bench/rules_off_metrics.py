@@ -14,7 +14,7 @@ import sys
 
 import msgspec
 
-from evaluation.methods import make_method
+from firefight.evaluation.methods import make_method
 from sim_node.scenario import load_scenario
 
 KEYS = ("J", "drops", "effective_drops", "fuel_t", "mission_time_min", "idle_ratio", "refused_commands")

@@ -4,7 +4,7 @@
                                      [--runs 50] [--workers 2] [--out out/planners]
                                      [--results docs/RESULTS.md]
 
-Each (suite, method, seed) episode runs exactly as `firefight eval` runs it (evaluation/harness.py)
+Each (suite, method, seed) episode runs exactly as `firefight eval` runs it (firefight/evaluation/harness.py)
 and is written to OUT/SUITE/episodes/METHOD_SEED.json as it finishes; a second call skips the
 episodes already on disk, so an interrupted run resumes where it stopped. At the end every suite's
 rows go to OUT/SUITE/rows.csv and table.md (the `firefight eval` layout, so `firefight plot OUT`
@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from evaluation.harness import run_one, write_rows
-from evaluation.table import render_table
+from firefight.evaluation.harness import run_one, write_rows
+from firefight.evaluation.table import render_table
 
 BEGIN, END = "<!-- planner rows: begin (bench/run_planner_rows.py) -->", "<!-- planner rows: end -->"
 # The paper's GA figures (its text, §5.5-5.6; docs/assumptions.md, 'Reference figures'): completion

@@ -8,7 +8,7 @@ import numpy as np
 
 from command_center_node import cca as CCA
 from firefight_msgs_json import BaSummary, CcaAssignment, EpisodeLayout, WorldState
-from hierarchy.agent import Agent, Turn, ba_decides, cca_decides
+from firefight.levels.agent import Agent, Turn, ba_decides, cca_decides
 
 
 class CommandCentreAgent(Agent):

@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 from scipy.cluster.vq import kmeans2
 
-from hierarchy.slots import hotspot_order
+from firefight.levels.slots import hotspot_order
 from sim_node import core as C
 
 HOT_W, BASE_W, SRC_W = 4, 3, 3  # per hotspot slot, per base, per source; a UAV takes M + 3

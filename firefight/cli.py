@@ -1,5 +1,5 @@
 """`firefight`: the command line. Subcommands call the simulator, the method registry
-(`evaluation/methods.py`) and the evaluation; no package imports this one."""
+(`firefight/evaluation/methods.py`) and the evaluation; no package imports this one."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import json
 import sys
 import time
 
-from evaluation.methods import known_methods
-from hierarchy.config import LevelsError
+from firefight.evaluation.methods import known_methods
+from firefight.levels.config import LevelsError
 from sim_node.scenario import SUITES, ScenarioError, load_scenario
 
 
@@ -39,7 +39,7 @@ def _print_metrics(m: dict) -> None:
 
 
 def cmd_sim(args) -> int:
-    from evaluation.methods import MethodError, make_method
+    from firefight.evaluation.methods import MethodError, make_method
     scenario = load_scenario(path=args.scenario) if args.scenario else load_scenario(args.suite)
     try:
         method = make_method(args.method, scenario)
@@ -80,9 +80,9 @@ def cmd_sim(args) -> int:
 def cmd_eval(args) -> int:
     from pathlib import Path
 
-    from evaluation.harness import evaluate, parse_seeds, write_rows
-    from evaluation.table import render_table
-    from evaluation.methods import MethodError, parse_method
+    from firefight.evaluation.harness import evaluate, parse_seeds, write_rows
+    from firefight.evaluation.table import render_table
+    from firefight.evaluation.methods import MethodError, parse_method
     try:
         seeds = parse_seeds(args.runs, args.seeds, args.seeds_file)
     except (ValueError, OSError) as e:
@@ -121,9 +121,9 @@ def cmd_eval(args) -> int:
 def cmd_calibrate(args) -> int:
     from pathlib import Path
 
-    from evaluation.calibrate import DEFAULT_METHODS, calibrate, paper_rows, render, speed_table, timeouts_table
-    from evaluation.harness import parse_seeds
-    from evaluation.methods import METHODS
+    from firefight.evaluation.calibrate import DEFAULT_METHODS, calibrate, paper_rows, render, speed_table, timeouts_table
+    from firefight.evaluation.harness import parse_seeds
+    from firefight.evaluation.methods import METHODS
     try:
         seeds = parse_seeds(args.runs, args.seeds, args.seeds_file)
     except (ValueError, OSError) as e:
@@ -163,7 +163,7 @@ def cmd_calibrate(args) -> int:
 def cmd_plot(args) -> int:
     from pathlib import Path
 
-    from evaluation.plots import plot_all
+    from firefight.evaluation.plots import plot_all
     if not Path(args.dir).is_dir():
         print(f"firefight plot: {args.dir} is not a folder of `firefight eval` results", file=sys.stderr)
         return 2
@@ -187,7 +187,7 @@ def cmd_diff(args) -> int:
 
 
 def cmd_spaces(args) -> int:
-    from hierarchy.config import load_levels
+    from firefight.levels.config import load_levels
     levels = load_levels(args.capacities) if args.capacities else load_levels()
     caps = levels.capacities_for(args.suite)
     spaces = {
@@ -237,15 +237,28 @@ def cmd_inject(args) -> int:
     return inject(args.kind, {f: getattr(args, f) for f in fields}, domain_id=args.domain_id, timeout_s=args.timeout)
 
 
+# Subcommands that are programs of their own, with their own options: `firefight train ...` is
+# `python training/train.py ...`, `firefight launch ...` is `python ros2_ws/launch.py ...`.
+PROGRAMS = {"train": ("firefight.training.train", "train a policy (python training/train.py; --help for its options)"),
+            "export": ("firefight.training.export", "export a policy folder (python training/export.py)"),
+            "launch": ("firefight_ros.launcher", "run one episode on the ROS 2 node graph (python ros2_ws/launch.py)")}
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in PROGRAMS:
+        import importlib
+        return importlib.import_module(PROGRAMS[argv[0]][0]).main(argv[1:])
     parser = argparse.ArgumentParser(prog="firefight", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
+    for name, (_, text) in PROGRAMS.items():
+        sub.add_parser(name, help=text, add_help=False)
     p = sub.add_parser("sim", help="run one seeded episode and print its metrics")
     p.add_argument("--suite", choices=SUITES, default="static")
     p.add_argument("--scenario", metavar="FILE", help="your own scenario YAML (may `extends:` a suite)")
     p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--method", default="reference", metavar="NAME[=VALUE]",
-                   help=f"the method to run, one of: {known_methods()} (evaluation/methods.py)")
+                   help=f"the method to run, one of: {known_methods()} (firefight/evaluation/methods.py)")
     p.add_argument("--json", metavar="FILE", help="write the metrics as JSON")
     p.add_argument("--trace", metavar="FILE", help="write the per-step trajectory as JSON lines")
     p.add_argument("--render", metavar="PNG", help="draw the map at the end (and at --render-steps)")

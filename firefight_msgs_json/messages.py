@@ -22,7 +22,7 @@ VERSION = 5  # 2: BaTask carries the drop count at tasking; a BaSummary at every
 #             4: UAV status `waiting_takeoff` (staggered departures; the codes after it move up by
 #                one) and WorldState.uav_holding_slot (holding slots), both of the separation rules
 #             5: WorldState.links_cut, the emulated network's state for the receivers' transport
-#                filter (hierarchy/links.py); no agent reads it
+#                filter (firefight/runtime/links.py); no agent reads it
 
 # UAV status codes, in mission order; failed states last (the scripted CCA counts codes below
 # `failed_returning` as working). The simulator (sim_node/core.py) and the observations
@@ -98,7 +98,7 @@ class WorldState(Envelope, kw_only=True):
     events: list[str]
     done: bool
     # the links cut at this step, "a|b" sorted (e.g. "ba_1|cca"): read by the nodes' transport
-    # filter, which drops what a cut link carries (hierarchy/links.py); the agents never see it
+    # filter, which drops what a cut link carries (firefight/runtime/links.py); the agents never see it
     links_cut: list[Annotated[str, msgspec.Meta(pattern=r"^[a-z0-9_]+\|[a-z0-9_]+$")]] = []
 
 

@@ -12,14 +12,12 @@ in a `std_msgs/String`; `/clock` is a `rosgraph_msgs/Clock`.
 
 Receivers order each topic's messages by (`boot_id`, `seq`): a sender that restarts takes a larger
 boot id (its start time in microseconds), so its first messages are not taken for old ones
-(`hierarchy/inbox.py`).
+(`firefight/runtime/inbox.py`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import numpy as np
 
 from firefight_msgs_json.messages import (BaSummary, BaTask, CcaAssignment, EpisodeLayout, Event, UavCommand,
                                           UavStatus, WorldState)
@@ -35,7 +33,7 @@ READER_DEPTH = 32
 
 
 # A node whose writer on a waited-for topic asserts no liveliness for this long is taken for dead,
-# and its peers stop waiting for it (hierarchy/inbox.py): below the lockstep timeout (5 s), so a
+# and its peers stop waiting for it (firefight/runtime/inbox.py): below the lockstep timeout (5 s), so a
 # crashed base or CCA costs its peers one lease, not a timeout at each step it would have spoken.
 PEER_LEASE_S = 2.0
 
@@ -77,7 +75,7 @@ CLOCK_QOS = Qos(True, False, 1, "sim time for `use_sim_time` nodes, 10 s per ste
                                 "so that default-QoS and best-effort (rclpy's time source) subscribers both match")
 
 
-# The simulator node's services (issue 13): a stock type, so no interface package has to be built
+# The simulator node's services: a stock type, so no interface package has to be built
 # (docs/interfaces.md, 'Injected events'): one request parameter per field, one result (accepted, message).
 SERVICE_TYPE = "rcl_interfaces/srv/SetParameters"
 SERVICES = {"fire": f"{NAMESPACE}/sim/inject_fire", "failure": f"{NAMESPACE}/sim/inject_failure",
@@ -135,7 +133,7 @@ class TopicMap:
 
     def __init__(self, scenario):
         self.n_bases, self.n_uavs = scenario.n_bases, scenario.n_uavs
-        self.home = np.repeat(np.arange(self.n_bases), scenario.uav.per_base)  # as sim_node/core.py
+        self.home = scenario.uav_homes
         bases = tuple(f"ba_{j}" for j in range(self.n_bases))
         uavs = tuple(f"uav_{i}" for i in range(self.n_uavs))
         agents = ("cca",) + bases + uavs

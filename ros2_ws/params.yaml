@@ -8,7 +8,7 @@
   ros__parameters:
     suite: static            # static, dynamic-low|medium|high, scale-small|medium|large
     scenario_file: ""        # a scenario YAML (may `extends:` a suite) instead of the suite
-    levels_file: ""          # the levels' configuration ("": the shipped hierarchy/levels.yaml)
+    levels_file: ""          # the levels' configuration ("": the shipped firefight/levels/levels.yaml)
     policy: scripted         # scripted, random, or a policy folder (python training/export.py --random --out DIR)
     sample: false            # with a policy folder: sample the masked heads instead of argmax
 

@@ -12,14 +12,16 @@ from pathlib import Path
 import numba
 
 _ROOT = Path(__file__).resolve().parent.parent
-_KERNEL_FILES = ("sim_node/core.py", "sim_node/geometry.py", "sim_node/rng.py", "sim_node/view.py", "uav_node/ua.py",
-                 "base_node/ba.py", "command_center_node/cca.py", "baselines/reference.py",
-                 "baselines/grid_astar.py", "hierarchy/slots.py", "hierarchy/centralised.py")
+# every file with a compiled kernel (tests/test_layers.py checks this list against the sources)
+KERNEL_FILES = ("sim_node/core.py", "sim_node/geometry.py", "sim_node/rng.py", "sim_node/view.py", "uav_node/ua.py",
+                "base_node/ba.py", "command_center_node/cca.py", "firefight/baselines/reference.py",
+                "firefight/baselines/grid_astar.py", "firefight/baselines/ga.py", "firefight/baselines/plan_cost.py",
+                "firefight/levels/slots.py", "firefight/runtime/centralised.py")
 
 
 def _kernel_cache_dir() -> str:
     digest = hashlib.sha256()
-    for name in _KERNEL_FILES:
+    for name in KERNEL_FILES:
         path = _ROOT / name
         digest.update(path.read_bytes() if path.exists() else b"")
     base = os.environ.get("NUMBA_CACHE_DIR") or str(Path.home() / ".cache" / "firefight-numba")

@@ -990,7 +990,7 @@ class FireFightSim:
         P = max(1, sc.nofly.zones + sc.nofly.ravines)
         NN = P * ZONE_VERTICES
         G = int(round(sc.map.side_km * 1000 / sc.map.cell_m))
-        self.home = np.repeat(np.arange(M), sc.uav.per_base)
+        self.home = sc.uav_homes
         self.uf = np.zeros((B, N, UF_LEN))
         self.ui = np.zeros((B, N, UI_LEN), np.int64)
         self.hf = np.zeros((B, H, 5))
@@ -1198,7 +1198,7 @@ class FireFightSim:
         if (self.repair_due >= 0).any():
             self._own_repairs()
 
-    # ------------------------------------------------------------------ injected events (issue 13)
+    # ------------------------------------------------------------------ injected events (sim_node/injections.py)
     def schedule_hotspot(self, b: int, x: float, y: float, intensity: float, priority: int, step: int) -> int:
         """Schedule a fire of the user's to appear at `step` (> t) exactly as a scheduled arrival
         does: the step's kernel makes it present, counts it, and fires `new_hotspot` above the

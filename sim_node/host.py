@@ -10,7 +10,7 @@ layout, the world state and events, and steps from the UavCommand messages it re
 Injections given at construction are applied in every episode: a fire appears and a failure
 strikes at its `at_step`, before that step's world state is published; a link is cut or restored
 from that step's messages on: the world state names the links cut (`links_cut`), and the receivers'
-transport drops what they carry (the bus, hierarchy/env.py; the nodes, hierarchy/links.py).
+transport drops what they carry (the bus, firefight/runtime/env.py; the nodes, firefight/runtime/links.py).
 
 A UAV whose command did not arrive keeps its last command in force (the simulator continues its
 running macro-action), and the miss is counted; so is a command that does not belong to this step

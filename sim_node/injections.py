@@ -1,4 +1,4 @@
-"""Events a user injects into an episode (issue 13): fires, UAV failures, link cuts and restores.
+"""Events a user injects into an episode: fires, UAV failures, link cuts and restores.
 
 An injections file is a YAML list; each item has one key, its kind:
 
@@ -17,7 +17,7 @@ hotspot to another UAV); a link is cut or restored from that step's messages on.
 `load_injections(path, scenario)` and `parse_injections(items, scenario)` validate everything
 against the scenario and raise InjectionError naming the item and field; `Schedule` applies them to
 a simulator environment (fires and failures) and says which links change at a step (the bus,
-hierarchy/env.py, cuts them). The simulator host (sim_node/host.py) runs a schedule, so
+firefight/runtime/env.py, cuts them). The simulator host (sim_node/host.py) runs a schedule, so
 `firefight sim --inject FILE`, `firefight eval --inject FILE` and the simulator node's services
 (sim_node/node.py) share this one model.
 """
@@ -107,7 +107,7 @@ def check(item, scenario: Scenario, where: str = "injection"):
 
 
 def uav_base(scenario: Scenario, i: int) -> int:
-    return int(np.repeat(np.arange(scenario.n_bases), scenario.uav.per_base)[i])
+    return int(scenario.uav_homes[i])
 
 
 def convert(kind: str, fields, scenario: Scenario, where: str = "injection"):

@@ -119,7 +119,7 @@ class Lockstep:
         return out
 
     def metrics(self, method: str) -> dict:
-        """The episode's metrics as `firefight sim` reports them (hierarchy/runner.py)."""
+        """The episode's metrics as `firefight sim` reports them (firefight/runtime/runner.py)."""
         m = episode_metrics(self.host.sim, 0)
         m["method"] = method
         if self.host.schedule.items:

@@ -10,13 +10,13 @@ Publishes /clock (sim time: 10 s per step), /firefight/layout, /firefight/world_
 subscribes) and its health on /diagnostics once a second (firefight_ros/diagnostics.py). Hears
 every /firefight/uav_<i>/command (docs/interfaces.md). It starts the episode once every node of the topic map has matched (or fails
 after `start_timeout_s`), so no command is lost to discovery. With `trace_file` it also hears every
-agent topic and writes the episode's trace in the in-process format (hierarchy/trace.py), so
+agent topic and writes the episode's trace in the in-process format (firefight/runtime/trace.py), so
 `firefight diff` compares a graph run with `firefight sim`. At the end it writes `result_file`
 (the metrics of `firefight sim` and the transport's figures) and logs the metrics.
 
-Services (issue 13; a stock type, firefight_ros/services.py): /firefight/sim/inject_fire,
+Services (a stock type, firefight_ros/services.py): /firefight/sim/inject_fire,
 inject_failure, inject_link and reset. A link cut goes out in the world states (`links_cut`); the
-receivers' transport drops what the link carries (hierarchy/links.py). Each request is checked by
+receivers' transport drops what the link carries (firefight/runtime/links.py). Each request is checked by
 the host (SimulatorHost.request) and answered accepted + message; one with `at_step` is applied
 at that step in lockstep, so an injected graph run is the in-process run with the same injections
 (`firefight sim --inject`). Requests may come before the episode starts: the host is reset at
@@ -53,8 +53,8 @@ from firefight_ros.params import ParameterError, declare, declare_path, declare_
 from firefight_ros.qos import profile
 from firefight_ros.run import main_for
 from firefight_ros.services import RequestError, SetParameters, reply, request_fields
-from hierarchy.links import FallbackCounter
-from hierarchy.trace import GraphTrace
+from firefight.runtime.links import FallbackCounter
+from firefight.runtime.trace import GraphTrace
 from sim_node.host import SimulatorHost
 from sim_node.injections import InjectionError, as_item, load_injections
 from sim_node.lockstep import MODES, Lockstep

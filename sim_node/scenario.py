@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import msgspec
+import numpy as np
 import yaml
 
 SUITES = (
@@ -165,6 +166,11 @@ class Scenario(_Section):
     @property
     def n_uavs(self) -> int:
         return sum(self.uav.per_base)
+
+    @property
+    def uav_homes(self) -> np.ndarray:
+        """Each UAV's home base, in UAV order: the first `per_base[0]` UAVs belong to base 0, ..."""
+        return np.repeat(np.arange(self.n_bases), self.uav.per_base)
 
     @property
     def step_limit(self) -> int:

@@ -8,9 +8,9 @@ from base_node.agent import BaseAgent
 from command_center_node.agent import CommandCentreAgent
 from firefight_msgs_json import decode, encode
 from firefight_msgs_json.topics import TopicMap
-from hierarchy.config import load_levels
-from hierarchy.inbox import AgentInbox
-from hierarchy.trace import GraphTrace
+from firefight.levels.config import load_levels
+from firefight.runtime.inbox import AgentInbox
+from firefight.runtime.trace import GraphTrace
 from sim_node.host import SimulatorHost
 from sim_node.lockstep import Lockstep
 from uav_node.agent import UavAgent

@@ -79,7 +79,7 @@ STEP_KM = 500 * 10 / 3600  # benchmark cruise speed x dt
 def hierarchy_step(env):
     """One step of the hierarchy, yielding (level, turns) before each level acts; each agent
     chooses with the policy `env.use` gave it."""
-    from hierarchy.env import LEVELS
+    from firefight.runtime.env import LEVELS
     for level in LEVELS:
         turns = env.observe(level)
         yield level, turns

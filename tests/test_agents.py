@@ -16,11 +16,11 @@ import pytest
 from base_node import ba as BA
 from command_center_node import cca as CCA
 from firefight_msgs_json import BaSummary, BaTask, CcaAssignment, UavCommand, UavStatus, WorldState
-from hierarchy.agent import ba_decides, cca_decides
-from hierarchy.centralised import RewardModel
-from hierarchy.config import load_levels
-from hierarchy.env import HierarchicalEnv
-from hierarchy.runner import random_masked, run_hierarchy, scripted
+from firefight.levels.agent import ba_decides, cca_decides
+from firefight.runtime.centralised import RewardModel
+from firefight.levels.config import load_levels
+from firefight.runtime.env import HierarchicalEnv
+from firefight.runtime.runner import random_masked, run_hierarchy, scripted
 from sim_node import core as C
 from sim_node.host import SimulatorHost
 from sim_node.injections import parse_injections

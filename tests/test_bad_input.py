@@ -1,4 +1,4 @@
-"""Bad input never changes an agent (issue 13): every kind of bad message, of every message type each
+"""Bad input never changes an agent: every kind of bad message, of every message type each
 kind of agent hears, is refused with the reason, and the agent then decides exactly as the bus's own
 agent does at every later step. The agents run behind their inboxes as the nodes run them, fed
 the bus's messages in bus order ('shadows'); the ROS side of the same path (decode in a callback,
@@ -14,10 +14,10 @@ from command_center_node.agent import CommandCentreAgent
 from firefight_msgs_json import (BaSummary, BaTask, CcaAssignment, EpisodeLayout, Event, UavStatus, WorldState,
                                  encode)
 from firefight_msgs_json.topics import TopicMap
-from hierarchy.env import LEVELS, HierarchicalEnv
-from hierarchy.inbox import AgentInbox
-from hierarchy.links import receivers
-from hierarchy.runner import TRANSPORT_FIELDS, scripted
+from firefight.runtime.env import LEVELS, HierarchicalEnv
+from firefight.runtime.inbox import AgentInbox
+from firefight.runtime.links import receivers
+from firefight.runtime.runner import TRANSPORT_FIELDS, scripted
 from sim_node.scenario import load_scenario
 from uav_node.agent import UavAgent
 

@@ -10,11 +10,11 @@ import hashlib
 import numpy as np
 import pytest
 
-from baselines.astar_greedy import AStarGreedyPolicy
-from baselines.ga import GAPolicy, load_ga_config
-from baselines.greedy import GreedyPolicy
-from baselines.optimizer import AssignmentPolicy, load_optimizer_config
-from baselines.reference import ReferencePolicy
+from firefight.baselines.astar_greedy import AStarGreedyPolicy
+from firefight.baselines.ga import GAPolicy, load_ga_config
+from firefight.baselines.greedy import GreedyPolicy
+from firefight.baselines.optimizer import AssignmentPolicy, load_optimizer_config
+from firefight.baselines.reference import ReferencePolicy
 from sim_node import core as C
 from sim_node.episode import run_episode, state_bytes
 from sim_node.scenario import load_scenario

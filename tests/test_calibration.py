@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from baselines.greedy import GreedyPolicy
-from evaluation.calibrate import paper_rows, share_se, simulator_bounds, verdict
+from firefight.baselines.greedy import GreedyPolicy
+from firefight.evaluation.calibrate import paper_rows, share_se, simulator_bounds, verdict
 from firefight.cli import main
 from sim_node import core as C
 from sim_node.layout import sample_layout

@@ -108,7 +108,7 @@ def test_a_value_for_a_method_that_takes_none_is_a_clear_error(tmp_path, command
 
 def test_a_method_can_declare_a_value(monkeypatch):
     """A method that needs a value (a learned policy, `hmappo=DIR`) names it in its entry."""
-    from evaluation import methods as registry
+    from firefight.evaluation import methods as registry
 
     seen = []
     monkeypatch.setitem(registry.METHODS, "needs_dir", registry.Method(
@@ -136,21 +136,30 @@ def test_spaces_refuses_an_unknown_suite(capsys):
 
 
 def test_no_package_imports_the_command_line():
-    """`firefight/` imports the rooms; none of them (nor the benchmarks) imports it."""
+    """The command line is the top of the import graph: no module of the project (tests/test_layers.py
+    checks the layers) nor any benchmark imports `firefight.cli`."""
     import ast
     from pathlib import Path
 
     root = Path(__file__).resolve().parent.parent
     offenders = []
-    rooms = [d for d in root.iterdir() if d.is_dir() and not d.name.startswith(".")
-             and d.name not in ("firefight", "tests", "out")]
-    for path in sorted(p for d in rooms for p in d.rglob("*.py")):
+    for path in sorted(p for p in root.rglob("*.py") if not {".venv", "tests"} & set(p.parts)):
         rel = path.relative_to(root)
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
             names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
-                     [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
-            offenders += [f"{rel}:{node.lineno} {n}" for n in names if n == "firefight" or n.startswith("firefight.")]
+                     [node.module or ""] + [f"{node.module}.{a.name}" for a in node.names]
+                     if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
+            offenders += [f"{rel}:{node.lineno} {n}" for n in names if n == "firefight.cli"]
     assert not offenders
+
+
+def test_train_export_and_launch_are_the_scripts_own_programs(capsys):
+    """`firefight train|export|launch ARGS` run training/train.py, training/export.py and
+    ros2_ws/launch.py with ARGS: their own options and usage errors."""
+    for name, prog in (("train", "training/train.py"), ("export", "training/export.py"), ("launch", "ros2_ws/launch.py")):
+        with pytest.raises(SystemExit) as err:
+            main([name, "--no-such-option"])
+        assert err.value.code == 2 and f"usage: {prog}" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("argv, expected", [

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from baselines.reference import ReferencePolicy
+from firefight.baselines.reference import ReferencePolicy
 from sim_node import core as C
 from sim_node.episode import run_episode, state_bytes
 from sim_node.scenario import load_scenario

@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from evaluation.harness import evaluate, parse_seeds, read_rows
-from evaluation import methods as registry
+from firefight.evaluation.harness import evaluate, parse_seeds, read_rows
+from firefight.evaluation import methods as registry
 from firefight.cli import main
 
 
@@ -82,7 +82,7 @@ def test_plot_draws_the_figures_from_eval_folders(tmp_path, monkeypatch):
     import matplotlib.image as mpimg
     import numpy as np
 
-    import evaluation.plots as plots
+    import firefight.evaluation.plots as plots
 
     methods = ["greedy", "scripted"]
     rows = {}

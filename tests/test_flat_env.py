@@ -1,4 +1,4 @@
-"""Flat MAPPO's PettingZoo environment (`hierarchy/flat_env.py`): seeding, the Discrete action's
+"""Flat MAPPO's PettingZoo environment (`firefight/runtime/flat_env.py`): seeding, the Discrete action's
 mapping onto the simulator's commands, the action mask against the simulator, and the rewards
 re-derived from the simulator state alone."""
 
@@ -9,8 +9,8 @@ import copy
 import numpy as np
 import pytest
 
-from hierarchy.config import TRAINING_SEED_BASE
-from hierarchy.flat_env import FlatUavEnv
+from firefight.levels.config import TRAINING_SEED_BASE
+from firefight.runtime.flat_env import FlatUavEnv
 from sim_node import core as C
 from sim_node.layout import sample_layout
 
@@ -314,7 +314,7 @@ def test_a_drop_on_a_hotspot_already_put_out_this_step_earns_nothing(tmp_path):
 def test_the_batched_path_plays_each_environment_as_the_pettingzoo_view():
     """FlatVecEnv (the trainer's) with two environments equals two FlatUavEnv episodes on the same
     seeds and the same masked random actions: observations, masks and rewards at every step."""
-    from hierarchy.flat_env import FlatVecEnv
+    from firefight.runtime.flat_env import FlatVecEnv
     from sim_node.scenario import load_scenario
 
     sc = load_scenario("scale-small")

@@ -11,8 +11,8 @@ reduced-generation config `ga_reduced` where the full GA is not what is under te
 import numpy as np
 import pytest
 
-from baselines import plan_cost as PC
-from baselines.ga import (GAPolicy, final_population_errors, ga_state, load_ga_config, random_population,
+from firefight.baselines import plan_cost as PC
+from firefight.baselines.ga import (GAPolicy, final_population_errors, ga_state, load_ga_config, random_population,
                           run_ga, tasks_of)
 from sim_node import core as C
 from sim_node.episode import run_episode

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from baselines.reference import ReferencePolicy
+from firefight.baselines.reference import ReferencePolicy
 from sim_node import geometry
 from sim_node.episode import run_episode
 from sim_node.layout import build_airspace, sample_layout

@@ -12,13 +12,13 @@ import pytest
 pytest.importorskip("rclpy")
 pytest.importorskip("torch")
 
-from evaluation.methods import make_method  # noqa: E402
+from firefight.evaluation.methods import make_method  # noqa: E402
 from firefight.cli import main as firefight  # noqa: E402
 from firefight_ros.graph import GraphConfig  # noqa: E402
 from rosgraph import EQUIVALENCE_TIMEOUT_S, domain_for, run_graph, start_stock_subscriber  # noqa: E402
 from sim_node.tracediff import first_divergence  # noqa: E402
 from simkit import scenario as user_scenario  # noqa: E402
-from training.export import export_random  # noqa: E402
+from firefight.training.export import export_random  # noqa: E402
 
 
 @pytest.fixture

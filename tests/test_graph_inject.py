@@ -1,4 +1,4 @@
-"""Injections on the ROS 2 graph (issue 13): the simulator node applies an injections file at its
+"""Injections on the ROS 2 graph: the simulator node applies an injections file at its
 steps in lockstep, and its services take fires and failures during the run; either way the graph's
 episode is the in-process one with the same injections (`firefight sim --inject`): the same
 metrics and trajectory hash, and with a trace no divergence. Composed mode (every node in one
@@ -11,7 +11,7 @@ import yaml
 
 pytest.importorskip("rclpy")
 
-from evaluation.methods import make_method  # noqa: E402
+from firefight.evaluation.methods import make_method  # noqa: E402
 from firefight.cli import main as firefight  # noqa: E402
 from firefight_ros.graph import GraphConfig  # noqa: E402
 from rosgraph import EQUIVALENCE_TIMEOUT_S, SpunNode, domain_for, run_graph  # noqa: E402

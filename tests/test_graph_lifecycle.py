@@ -27,7 +27,7 @@ from rosgraph import (EQUIVALENCE_TIMEOUT_S, REPO, Watcher, domain_for, env_for,
 from sim_node import core as C  # noqa: E402
 from sim_node.scenario import load_scenario  # noqa: E402
 from simkit import scenario as user_scenario  # noqa: E402
-from training.export import export_random  # noqa: E402
+from firefight.training.export import export_random  # noqa: E402
 
 
 @pytest.fixture
@@ -203,7 +203,7 @@ def test_bad_messages_never_crash_a_running_node_nor_change_its_state(tmp_path, 
     import rclpy
     from std_msgs.msg import String
 
-    from evaluation.methods import make_method
+    from firefight.evaluation.methods import make_method
     from firefight_ros.qos import profile
     from firefight_msgs_json.topics import TASK_QOS
     # a whole static episode that runs to the step limit (seed 35: 1200 steps), so the test's own

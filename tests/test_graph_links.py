@@ -1,4 +1,4 @@
-"""Cut links on the ROS 2 graph (paper §4.2): the receivers' transport filter (hierarchy/links.py)
+"""Cut links on the ROS 2 graph (paper §4.2): the receivers' transport filter (firefight/runtime/links.py)
 drops what a cut link carries, the agents fall back to the last valid command, lockstep stops
 waiting on the cut link, and the episode is the in-process bus's with the same cuts, step for
 step: the same metrics (link_fallbacks included), the same trace (dropped messages included), no
@@ -14,7 +14,7 @@ import yaml
 
 pytest.importorskip("rclpy")
 
-from evaluation.methods import make_method  # noqa: E402
+from firefight.evaluation.methods import make_method  # noqa: E402
 from firefight_ros.graph import GraphConfig  # noqa: E402
 from firefight_msgs_json import VERSION  # noqa: E402
 from rosgraph import EQUIVALENCE_TIMEOUT_S, SpunNode, domain_for, run_graph, wait_for  # noqa: E402

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 
-from baselines.greedy import GreedyPolicy
+from firefight.baselines.greedy import GreedyPolicy
 from sim_node import core as C
 from sim_node.scenario import load_scenario
 from simkit import layout, sim_on, tiny
@@ -73,7 +73,7 @@ def test_greedy_sortie_drops_and_frees_the_uav(tmp_path):
 
 def test_greedy_flies_direct_and_records_decision_times():
     sc = load_scenario("static")
-    from evaluation.methods import make_method
+    from firefight.evaluation.methods import make_method
     m = make_method("greedy", sc)
     r = m.run(1).metrics
     assert r["flight_mode"] == "direct" and r["drops"] > 0 and r["refused_commands"] == 0
@@ -85,8 +85,8 @@ def test_astar_grid_path_is_optimal_and_avoids_nofly(tmp_path):
     a no-fly cell."""
     import numpy as np
 
-    from baselines.astar_greedy import AStarGreedyPolicy
-    from baselines.grid_astar import DIAG, SIDE
+    from firefight.baselines.astar_greedy import AStarGreedyPolicy
+    from firefight.baselines.grid_astar import DIAG, SIDE
     wall = [[4.0, 2.0], [4.2, 2.0], [4.2, 8.0], [4.0, 8.0]]  # 200 m x 6 km wall at x = 4 km, CCW
     sc = tiny(tmp_path, n_hot=1, map={"side_km": 10, "cell_m": 100, "reference_side_km": 100},
               nofly={"zones": 1, "ravines": 0})

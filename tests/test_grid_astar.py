@@ -6,8 +6,8 @@ import pytest
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from baselines.astar_greedy import AStarGreedyPolicy
-from baselines.grid_astar import DIAG, SIDE, GridAStar
+from firefight.baselines.astar_greedy import AStarGreedyPolicy
+from firefight.baselines.grid_astar import DIAG, SIDE, GridAStar
 from sim_node import core as C
 from sim_node.scenario import load_scenario
 

@@ -9,9 +9,9 @@ import pytest
 
 from firefight.cli import main
 from firefight_msgs_json import BaSummary, BaTask, CcaAssignment
-from hierarchy.config import load_levels
-from hierarchy.env import HierarchicalEnv
-from hierarchy.runner import random_masked, run_hierarchy, scripted
+from firefight.levels.config import load_levels
+from firefight.runtime.env import HierarchicalEnv
+from firefight.runtime.runner import random_masked, run_hierarchy, scripted
 from sim_node import core as C
 from sim_node.scenario import load_scenario
 from simkit import hierarchy_step, layout, run_steps, tiny
@@ -202,7 +202,7 @@ def test_sim_cli_runs_the_hierarchy_methods(tmp_path):
 
 def test_flat_env_passes_the_pettingzoo_parallel_api_test():
     from pettingzoo.test import parallel_api_test
-    from hierarchy.flat_env import FlatUavEnv
+    from firefight.runtime.flat_env import FlatUavEnv
     env = FlatUavEnv("static")
     parallel_api_test(env, num_cycles=200)
     obs, _ = env.reset(seed=3)
@@ -213,8 +213,8 @@ def test_flat_env_passes_the_pettingzoo_parallel_api_test():
 
 
 def test_joint_log_probability_sums_the_applicable_heads():
-    from hierarchy.env import Turn
-    from hierarchy.agent import select
+    from firefight.runtime.env import Turn
+    from firefight.levels.agent import select
     caps = load_levels().capacities
     logits = np.log(np.array([0.5, 0.25, 0.25, 0, 0, 0.6, 0.4, 0, 0, 0], float) + 1e-300)
     mask = np.array([1, 1, 1, 0, 0, 1, 1, 0, 0, 0], bool)

@@ -12,9 +12,9 @@ from firefight_msgs_json import BaTask, CcaAssignment, UavStatus, WorldState, en
 from firefight_msgs_json.ordering import StreamOrder
 from firefight_msgs_json.topics import TopicMap
 from graphkit import ShuffledGraph, lines_equal
-from hierarchy.env import HierarchicalEnv
-from hierarchy.inbox import AgentInbox
-from hierarchy.runner import random_masked, run_hierarchy, scripted
+from firefight.runtime.env import HierarchicalEnv
+from firefight.runtime.inbox import AgentInbox
+from firefight.runtime.runner import random_masked, run_hierarchy, scripted
 from sim_node.scenario import load_scenario
 from simkit import scenario as user_scenario
 from uav_node.agent import UavAgent

@@ -1,4 +1,4 @@
-"""Injected events (issue 13, sim_node/injections.py): the file's checks, a fire and a failure in the
+"""Injected events (sim_node/injections.py): the file's checks, a fire and a failure in the
 simulator core and in the hierarchy (event-driven replanning, reassignment), link cuts on the bus,
 determinism, and `firefight sim/eval --inject`."""
 
@@ -10,8 +10,8 @@ import yaml
 
 from firefight.cli import main
 from firefight_msgs_json import BaTask, CcaAssignment
-from hierarchy.env import LEVELS, HierarchicalEnv
-from hierarchy.runner import run_hierarchy, scripted
+from firefight.runtime.env import LEVELS, HierarchicalEnv
+from firefight.runtime.runner import run_hierarchy, scripted
 from sim_node import core as C
 from sim_node.episode import state_bytes
 from sim_node.injections import InjectionError, load_injections, parse_injections
@@ -124,7 +124,7 @@ def test_injected_failure_on_the_ground_repairs_for_its_own_time(tmp_path):
 def test_nothing_injected_leaves_the_trajectory_as_without_the_kept_identities(static, tmp_path):
     """The identities kept for injected fires are not part of an episode that injects none: the
     trajectory hash and every metric equal those of a scenario that keeps none."""
-    from evaluation.methods import make_method
+    from firefight.evaluation.methods import make_method
     none_kept = load_scenario(path=_write(tmp_path, {"extends": "static", "name": "static",
                                                      "hotspots": {"injected_capacity": 0}}, "sc.yaml"))
     a = make_method("reference", static).run(0).metrics

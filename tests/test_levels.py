@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from hierarchy.config import LevelsError, load_levels
-from hierarchy.env import LEVELS, HierarchicalEnv
-from hierarchy.runner import random_masked, scripted
+from firefight.levels.config import LevelsError, load_levels
+from firefight.runtime.env import LEVELS, HierarchicalEnv
+from firefight.runtime.runner import random_masked, scripted
 from sim_node import core as C
 from sim_node.scenario import load_scenario
 from simkit import run_steps as _turns

@@ -1,7 +1,7 @@
 """Cut links (paper §4.2) on the in-process bus: what a cut drops, the fallbacks it engages (a base
 cut off from the CCA keeps allocating within its last assignment, a UAV cut off from its base keeps
 its last task and goes home when its fuel no longer allows a sortie), their count in the metrics,
-and the filter the node graph's receivers run (hierarchy/links.py). The graph's own equality with
+and the filter the node graph's receivers run (firefight/runtime/links.py). The graph's own equality with
 the bus under the same cuts is tests/test_graph_links.py."""
 
 from types import SimpleNamespace
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from firefight_msgs_json import BaTask
-from hierarchy.env import LEVELS, HierarchicalEnv
-from hierarchy.links import LinkFilter, receivers
-from hierarchy.runner import run_hierarchy, scripted
+from firefight.runtime.env import LEVELS, HierarchicalEnv
+from firefight.runtime.links import LinkFilter, receivers
+from firefight.runtime.runner import run_hierarchy, scripted
 from sim_node import core as C
 from sim_node.injections import parse_injections, uav_base
 from sim_node.scenario import load_scenario
@@ -142,7 +142,7 @@ def test_a_lost_peer_is_not_waited_for_and_the_agent_keeps_its_last_task(static)
     waiting for its base's task at a BA step decides on its last task at once, and notes the
     fallback; once the base is back it waits for its tasks again."""
     from firefight_msgs_json import WorldState, encode
-    from hierarchy.inbox import AgentInbox
+    from firefight.runtime.inbox import AgentInbox
     from uav_node.agent import UavAgent
     env = HierarchicalEnv(static)
     method = scripted(env.caps)

@@ -9,8 +9,8 @@ pytest.importorskip("visualization_msgs")
 
 from firefight_msgs_json import EpisodeLayout, WorldState  # noqa: E402
 from firefight_ros.markers import FRAME, LINK_LOST, STATUS_COLOURS, MarkerScene  # noqa: E402
-from hierarchy.env import LEVELS, HierarchicalEnv  # noqa: E402
-from hierarchy.runner import scripted  # noqa: E402
+from firefight.runtime.env import LEVELS, HierarchicalEnv  # noqa: E402
+from firefight.runtime.runner import scripted  # noqa: E402
 from sim_node.injections import parse_injections  # noqa: E402
 from sim_node.scenario import load_scenario  # noqa: E402
 from visualization_msgs.msg import Marker  # noqa: E402

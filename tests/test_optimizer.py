@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from baselines import plan_cost as PC
-from baselines.optimizer import (AssignmentPolicy, RoutingPolicy, leg, load_optimizer_config, required_drops,
+from firefight.baselines import plan_cost as PC
+from firefight.baselines.optimizer import (AssignmentPolicy, RoutingPolicy, leg, load_optimizer_config, required_drops,
                                  route_starts, solve_routing)
 from sim_node import core as C
 from sim_node.episode import run_episode, state_bytes

@@ -9,14 +9,14 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from evaluation.methods import BadMethodValue, make_method  # noqa: E402
-from hierarchy.config import load_levels  # noqa: E402
-from hierarchy.obs_spec import level_specs, obs_spec_hash  # noqa: E402
+from firefight.evaluation.methods import BadMethodValue, make_method  # noqa: E402
+from firefight.levels.config import load_levels  # noqa: E402
+from firefight.levels.obs_spec import level_specs, obs_spec_hash  # noqa: E402
 from sim_node.scenario import load_scenario  # noqa: E402
 from simkit import scenario as user_scenario  # noqa: E402
-from training.export import export_random  # noqa: E402
-from training.networks import MASKED, Actor, Critic, export_actor  # noqa: E402
-from training.policy_folder import PolicyFolderError, load_policy_folder  # noqa: E402
+from firefight.training.export import export_random  # noqa: E402
+from firefight.training.networks import MASKED, Actor, Critic, export_actor  # noqa: E402
+from firefight.policies import PolicyFolderError, load_policy_folder  # noqa: E402
 
 SPECS = level_specs(load_levels(), "static")
 
@@ -74,7 +74,7 @@ def test_a_shared_actors_exported_agent_is_its_id_in_the_training_form(level, tm
 @pytest.mark.parametrize("level", ["cca", "ba"])
 def test_a_large_encoder_folded_is_the_same_function(level):
     """DenseEncoder on the BA's and CCA's encoders (the export keeps theirs; the fold is general)."""
-    from training.networks import DenseEncoder
+    from firefight.training.networks import DenseEncoder
     torch.manual_seed(3)
     spec = SPECS[level]
     encoder = Actor(spec).encoder.eval()

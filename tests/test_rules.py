@@ -318,7 +318,7 @@ def test_fuel_never_negative_and_reserve_on_every_landing_under_random_commands(
 def test_way_home_stays_affordable_under_the_reference_policy():
     """The same invariant where it is tight: the reference policy sends UAVs out to the edge of the
     sortie rule, so some land with barely more than the 300 kg reserve."""
-    from baselines.reference import ReferencePolicy
+    from firefight.baselines.reference import ReferencePolicy
     from sim_node.scenario import load_scenario
     sim = C.FireFightSim(load_scenario("dynamic-high"), 8)
     sim.reset(list(range(8)))

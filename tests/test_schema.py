@@ -7,9 +7,9 @@ import jsonschema
 import pytest
 
 from firefight_msgs_json import MESSAGE_TYPES, encode
-from firefight_msgs_json.schema import EXAMPLES, HERE, file_name, main
-from hierarchy.env import HierarchicalEnv
-from hierarchy.runner import random_masked
+from firefight.schemas import EXAMPLES, HERE, file_name, main
+from firefight.runtime.env import HierarchicalEnv
+from firefight.runtime.runner import random_masked
 from sim_node.scenario import load_scenario
 from simkit import run_steps
 

@@ -15,15 +15,15 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from evaluation.methods import make_method  # noqa: E402
-from hierarchy.agent import Turn, select  # noqa: E402
-from hierarchy.config import load_levels  # noqa: E402
-from hierarchy.obs_spec import level_specs  # noqa: E402
+from firefight.evaluation.methods import make_method  # noqa: E402
+from firefight.levels.agent import Turn, select  # noqa: E402
+from firefight.levels.config import load_levels  # noqa: E402
+from firefight.levels.obs_spec import level_specs  # noqa: E402
 from simkit import scenario as user_scenario  # noqa: E402
-from training.config import TrainConfigError, from_dict, load_config, parse_overrides, to_dict  # noqa: E402
-from training.export import export_run  # noqa: E402
-from training.ppo import Heads, chunk_positions, gae, normalise_advantages, ppo_policy_loss  # noqa: E402
-from training.train import Collector, build_models, levels_for, make_sequences, scenario_for, train  # noqa: E402
+from firefight.training.config import TrainConfigError, from_dict, load_config, parse_overrides, to_dict  # noqa: E402
+from firefight.training.export import export_run  # noqa: E402
+from firefight.training.ppo import Heads, chunk_positions, gae, normalise_advantages, ppo_policy_loss  # noqa: E402
+from firefight.training.train import Collector, build_models, levels_for, make_sequences, scenario_for, train  # noqa: E402
 from uav_node import ua as UA  # noqa: E402
 
 torch.set_num_threads(1)
@@ -142,7 +142,7 @@ def test_masked_heads_never_sample_invalid_and_joint_log_prob_is_the_sum_of_appl
     # scoring the stored actions gives the same joint log-probability
     again, entropy = heads.log_prob_entropy(logits, torch.from_numpy(mask), actions)
     assert torch.allclose(again, joint, atol=1e-5) and (entropy >= -1e-6).all()
-    # argmax equals the agents' own masked selection (hierarchy/agent.py::select), action and log-prob
+    # argmax equals the agents' own masked selection (firefight/levels/agent.py::select), action and log-prob
     greedy, glogp = heads.sample(logits[:50], torch.from_numpy(mask[:50]), greedy=True)
     for r in range(50):
         turn = Turn(level, 0, np.zeros(1), mask[r], not mask[r].any())
@@ -209,7 +209,7 @@ def test_a_rollout_is_cut_into_sequences_aligned_with_episode_resets(tmp_path):
 def test_a_rule_level_plays_its_rule_in_collection_whatever_its_weights(tmp_path):
     """With `rule_levels: [ua]` the rollout is the same whatever the UA network holds (the rule
     plays, and the UAs store nothing); with the UA network playing, other weights change it."""
-    from hierarchy.runner import ScriptedPolicy
+    from firefight.policies import ScriptedPolicy
 
     def rollout(ua_seed, rule: bool):
         cfg = tiny_config(tmp_path, rule_levels=["ua"] if rule else [])
@@ -239,7 +239,7 @@ def test_the_scripted_teachers_actions_are_feasible_and_its_own_greedy_picks(tmp
     """Every level's teacher label, on real observations, is a feasible action on every head it
     fills, the head's pick of the scripted logits, and -1 on the UA source head unless the macro
     goes to water."""
-    from hierarchy.runner import ScriptedPolicy
+    from firefight.policies import ScriptedPolicy
     cfg = tiny_config(tmp_path, rollout_steps=30, kickstart_coef=1.0, kickstart_updates=1)
     levels, sc = levels_for(cfg), scenario_for(cfg)
     models = build_models(cfg, levels, sc)
@@ -280,9 +280,9 @@ def test_kickstarting_brings_the_learner_to_the_teachers_actions(tmp_path):
 def test_validation_with_every_level_scripted_plays_the_scripted_method(tmp_path):
     """The diagnosis's "level replaced by its rule" (validate(replace_scripted=...)) is the very
     rule the `scripted` method runs: all three levels replaced give the scripted method's episodes."""
-    from hierarchy.env import HierarchicalEnv
-    from hierarchy.runner import run_hierarchy, scripted
-    from training.train import _validation_episodes
+    from firefight.runtime.env import HierarchicalEnv
+    from firefight.runtime.runner import run_hierarchy, scripted
+    from firefight.training.train import _validation_episodes
     cfg = tiny_config(tmp_path)
     levels, sc = levels_for(cfg), scenario_for(cfg)
     models = build_models(cfg, levels, sc)
@@ -294,7 +294,7 @@ def test_validation_with_every_level_scripted_plays_the_scripted_method(tmp_path
 
 
 def test_entropy_coefficient_follows_its_cosine_or_stays_constant():
-    from training.train import entropy_at
+    from firefight.training.train import entropy_at
     cfg = tiny_config(total_updates=10, entropy_coef=0.02, entropy_final=0.0)
     assert [entropy_at(cfg, u) for u in (0, 5, 10, 12)] == pytest.approx([0.02, 0.01, 0.0, 0.0])
     assert entropy_at(tiny_config(entropy_coef=0.02), 7) == 0.02

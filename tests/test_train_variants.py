@@ -5,9 +5,9 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from training.config import from_dict, load_config, to_dict  # noqa: E402
-from training.export import export_run  # noqa: E402
-from training.train import build_models, levels_for, scenario_for, train  # noqa: E402
+from firefight.training.config import from_dict, load_config, to_dict  # noqa: E402
+from firefight.training.export import export_run  # noqa: E402
+from firefight.training.train import build_models, levels_for, scenario_for, train  # noqa: E402
 
 torch.set_num_threads(1)
 TINY = {"num_envs": 2, "workers": 1, "rollout_steps": 20, "total_updates": 1, "torch_threads": 1, "seq_len": 5,
@@ -58,8 +58,8 @@ def test_flat_mappo_trains_exports_and_runs_as_flat_mappo_dir(tmp_path):
     """Ablation A2 on the trainer's code path: ten UAV agents with the 84 features and the Discrete(13)
     head, one shared critic on the global state and last actions (+ the id); exported to a flat
     policy folder that `flat_mappo=DIR` runs through the simulator like any method."""
-    from evaluation.methods import make_method
-    from hierarchy.flat_env import flat_critic_size
+    from firefight.evaluation.methods import make_method
+    from firefight.runtime.flat_env import flat_critic_size
 
     cfg = tiny("flat_mappo")
     levels, sc = levels_for(cfg), scenario_for(cfg)
@@ -86,9 +86,9 @@ def test_rule_levels_play_the_scripted_rule_are_never_trained_and_export_as_the_
     """`rule_levels: [ua]` (hmappo_rule_ua.yaml): the UAs play the scripted rule and store no
     transitions, their weights stay the initial ones, and the exported folder names the rule with no
     UA file; `hmappo=DIR` then plays the rule for every UA and TorchScript for the levels above."""
-    from evaluation.methods import make_method
-    from hierarchy.runner import ScriptedPolicy
-    from training.policy_folder import TorchScriptPolicy, load_policy_folder
+    from firefight.evaluation.methods import make_method
+    from firefight.policies import ScriptedPolicy
+    from firefight.policies import TorchScriptPolicy, load_policy_folder
 
     cfg = tiny("hmappo_rule_ua")
     levels, sc = levels_for(cfg), scenario_for(cfg)

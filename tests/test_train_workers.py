@@ -10,7 +10,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from test_train import tiny_config  # noqa: E402
-from training.train import build_models, levels_for, scenario_for, train  # noqa: E402
+from firefight.training.train import build_models, levels_for, scenario_for, train  # noqa: E402
 
 
 def workers_state(run_dir):
@@ -53,7 +53,7 @@ def test_two_workers_share_the_environments_hold_the_same_weights_and_resume_exa
 
 
 def test_a_bad_workers_count_names_the_field(tmp_path):
-    from training.config import TrainConfigError
+    from firefight.training.config import TrainConfigError
     with pytest.raises(TrainConfigError, match="workers"):
         tiny_config(num_envs=3, workers=2)
 

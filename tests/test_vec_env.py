@@ -1,14 +1,14 @@
-"""The batched path (hierarchy/vec_env.py) against the agents that hear only messages: the same
+"""The batched path (firefight/runtime/vec_env.py) against the agents that hear only messages: the same
 observations and masks bit for bit, the same rewards and critic inputs, over random and scripted
 episodes; plus its reward sums, seeding and automatic resets."""
 
 import numpy as np
 import pytest
 
-from hierarchy.env import LEVELS, HierarchicalEnv
-from hierarchy.runner import random_masked, scripted
-from hierarchy.config import TRAINING_SEED_BASE
-from hierarchy.vec_env import HierarchyVecEnv
+from firefight.runtime.env import LEVELS, HierarchicalEnv
+from firefight.runtime.runner import random_masked, scripted
+from firefight.levels.config import TRAINING_SEED_BASE
+from firefight.runtime.vec_env import HierarchyVecEnv
 from sim_node.scenario import load_scenario
 
 
@@ -119,7 +119,7 @@ def test_finished_episodes_are_reported_and_reset_to_fresh_training_seeds():
     again = HierarchyVecEnv(sc, 2, seed=7)
     again.reset()
     assert np.array_equal(again.seeds, venv.seeds)  # the same SeedSequence, the same layouts
-    from hierarchy.runner import ScriptedPolicy
+    from firefight.policies import ScriptedPolicy
     policies = {lv: ScriptedPolicy(lv, venv.caps) for lv in LEVELS}
     ends = []
     first_seeds = venv.seeds.copy()

@@ -45,7 +45,7 @@ class ValidationConfig(_S):
 
 class TrainConfig(_S):
     name: str
-    suite: str = "static"                   # issue 10: the benchmark policy trains on static
+    suite: str = "static"                   # the benchmark policy trains on static
     scenario_file: str = ""                 # a user scenario YAML instead of `suite` (tests: short episodes)
     seed: int = 0
     hierarchy: str = "hmappo"               # "hmappo" (three levels) or "flat_mappo" (ablation A2: UAV agents only)
@@ -74,7 +74,7 @@ class TrainConfig(_S):
     critics: str = "shared"                 # "shared" per level (paper §4.2) or "per_agent" (A4)
     alpha: float | None = None              # override levels.yaml rewards.ba.alpha (A5: 0)
     trained_levels: tuple[str, ...] = ("cca", "ba", "ua")
-    # levels that play the scripted rule (hierarchy/runner.py::ScriptedPolicy) in collection,
+    # levels that play the scripted rule (firefight/runtime/runner.py::ScriptedPolicy) in collection,
     # validation and the exported folder, with no network: never trained. Not in the paper; an
     # experiment (the trained UAs converge onto the rule, docs/training.md), so the run's updates go
     # to the levels above

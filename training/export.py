@@ -1,4 +1,4 @@
-"""Write a policy folder (training/policy_folder.py): one TorchScript file per level or per agent,
+"""Write a policy folder (firefight/policies.py): one TorchScript file per level or per agent,
 and its metadata.
 
     python training/export.py --random --out DIR [--suite static] [--seed 0] [--per-agent]
@@ -24,15 +24,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-if __package__ in (None, ""):  # `python training/export.py`: make the repository importable
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import torch
 
-from hierarchy.config import load_levels
-from hierarchy.obs_spec import level_specs, obs_spec, obs_spec_hash
-from training.networks import Actor, export_actor
-from training.policy_folder import FORMAT, LEVELS, METADATA
+from firefight.levels.config import load_levels
+from firefight.levels.obs_spec import level_specs, obs_spec, obs_spec_hash
+from firefight.training.networks import Actor, export_actor
+from firefight.policies import FORMAT, LEVELS, METADATA
 
 
 def _commit() -> str:
@@ -91,8 +89,8 @@ def export_run(run_dir, out, check_steps: int = 1000, tolerance: float = 1e-4) -
     import csv
     import math
 
-    from training.config import load_config, to_dict
-    from training.train import build_models, levels_for, scenario_for
+    from firefight.training.config import load_config, to_dict
+    from firefight.training.train import build_models, levels_for, scenario_for
 
     run_dir, out = Path(run_dir), Path(out)
     cfg = load_config(run_dir / "config.yaml")
@@ -163,8 +161,8 @@ def check_export(models, modules, cfg, levels, scenario, steps: int) -> dict:
     module (batch 1, its own carried state) with the eager training form (batched, carried state)."""
     import numpy as np
 
-    from hierarchy.runner import ScriptedPolicy
-    from training.train import make_venv, rule_actions
+    from firefight.policies import ScriptedPolicy
+    from firefight.training.train import make_venv, rule_actions
 
     caps = levels.capacities_for(scenario.name)
     rules = {lv: ScriptedPolicy(lv, caps) for lv in cfg.rule_levels}

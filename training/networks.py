@@ -4,7 +4,7 @@ Actor, one per level (or per agent):
 
     obs -> encoder -> 2-layer LSTM(256) -> FC 128 -> FC 64 (ReLU) -> logits over the level's heads, masked
 
-- The encoder reads the level's observation layout (`hierarchy/obs_spec.py::level_specs`). Each
+- The encoder reads the level's observation layout (`firefight/levels/obs_spec.py::level_specs`). Each
   entity segment (hotspot, base, UAV, source, neighbour slots) goes through a 1-D CNN over its
   slots: two convolutions of kernel 1, i.e. one small MLP shared by every slot (the paper's
   "two-layer CNN on the wildfire situation"), flattened so that the slot order the heads refer to
@@ -13,7 +13,7 @@ Actor, one per level (or per agent):
 - Heads: one linear layer gives every head's logits side by side in the order of the level's
   `heads` (CCA: K heads of M bases; BA: UAV then hotspot; UA: macro then source). Entries the mask
   rules out are set to `MASKED`, so a softmax gives them probability 0 and argmax never picks them;
-  `hierarchy/agent.py::select` samples each applicable head.
+  `firefight/levels/agent.py::select` samples each applicable head.
 - Recurrent state: `(h, c)`, each `(B, layers, hidden)`, batch-first, passed in and returned
   explicitly (never kept in the module), so one module serves any number of agents.
 
@@ -319,7 +319,7 @@ class StepMLPActor(nn.Module):
 
 
 class Critic(nn.Module):
-    """A level's value function on the centralised input (hierarchy/centralised.py::critic_input):
+    """A level's value function on the centralised input (firefight/runtime/centralised.py::critic_input):
     a trunk FC 512 -> 2-layer LSTM(512), then the head FC 256/128/64 -> 1. State (h, c), each
     (B, layers, hidden).
 

@@ -14,7 +14,7 @@ from uav_node import ua as UA
 
 # ---------------------------------------------------------------------------------- masked heads
 class Heads:
-    """A level's action heads laid side by side in its logits (the `heads` of hierarchy/obs_spec.py),
+    """A level's action heads laid side by side in its logits (the `heads` of firefight/levels/obs_spec.py),
     viewed as (n, H, widest) with padding, so every head is sampled and scored at once.
 
     A head applies when its mask has any valid entry; the UA's source head applies only with the

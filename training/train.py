@@ -3,7 +3,7 @@
     python training/train.py --config training/configs/hmappo.yaml --out RUN_DIR [--resume]
 
 1. Collect a rollout of `rollout_steps` simulation steps from `num_envs` environments
-   (hierarchy/vec_env.py). Each level's agents act at their own decision steps (CCA every 6,
+   (firefight/runtime/vec_env.py). Each level's agents act at their own decision steps (CCA every 6,
    BAs every 2, UAs every step, plus events); a decision is one transition of its agent's track,
    closed at the agent's next decision with the level reward summed over the interval and the
    elapsed steps (discount gamma ** elapsed). Null rows (nothing feasible: a failed UAV under
@@ -27,7 +27,7 @@ synchronous data parallelism, as DD-PPO, over torch.distributed's gloo on loopba
 checkpoints (every worker's collector) and exports; the validation seeds are split between them.
 
 Critic (docs/training.md): a trunk (FC, LSTM) on the paper's 367 global vector
-(hierarchy/centralised.py, built once per environment step), run once per environment at each step
+(firefight/runtime/centralised.py, built once per environment step), run once per environment at each step
 where the level decides, and a head giving each agent its value through its id (the BA and UA
 rewards are per agent). So its recurrent state is the environment's, and its sequences are each
 environment's track of critic steps, every agent's target at its own step. The id rather than the
@@ -49,8 +49,6 @@ import sys
 import time
 from pathlib import Path
 
-if __package__ in (None, ""):  # `python training/train.py`: make the repository importable
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import msgspec
 import numpy as np
@@ -58,15 +56,15 @@ import torch
 import torch.distributed as dist
 import yaml
 
-from hierarchy.config import load_levels
-from hierarchy.flat_env import FlatVecEnv, flat_critic_size
-from hierarchy.obs_spec import level_specs
-from hierarchy.runner import ScriptedPolicy
-from hierarchy.vec_env import HierarchyVecEnv
+from firefight.levels.config import load_levels
+from firefight.runtime.flat_env import FlatVecEnv, flat_critic_size
+from firefight.levels.obs_spec import level_specs
+from firefight.policies import ScriptedPolicy
+from firefight.runtime.vec_env import HierarchyVecEnv
 from sim_node.scenario import load_scenario
-from training.config import TrainConfig, TrainConfigError, load_config, parse_overrides, to_dict
-from training.networks import Actor, Critic
-from training.ppo import (Heads, ValueNorm, chunk_positions, explained_variance, gae, local_moments,
+from firefight.training.config import TrainConfig, TrainConfigError, load_config, parse_overrides, to_dict
+from firefight.training.networks import Actor, Critic
+from firefight.training.ppo import (Heads, ValueNorm, chunk_positions, explained_variance, gae, local_moments,
                           normalise_advantages, ppo_policy_loss)
 
 
@@ -692,7 +690,7 @@ def validate(models: dict, cfg: TrainConfig, levels, scenario, replace_random: t
     `hmappo=DIR`), or sampled with a fixed seed when `validation.greedy` is false; the actors
     batched over environments (the exported policies run each agent at batch 1; the same math,
     last bits aside). Levels in `replace_random` play uniformly over their masks instead, those in
-    `replace_scripted` (and the config's `rule_levels`) the scripted rule (hierarchy/runner.py::
+    `replace_scripted` (and the config's `rule_levels`) the scripted rule (firefight/runtime/runner.py::
     ScriptedPolicy, greedy). With workers, each plays every `workers`-th seed (sampled play then
     draws from other streams)."""
     replace_scripted = (*replace_scripted, *cfg.rule_levels)
@@ -753,7 +751,7 @@ def _validation_episodes(models: dict, cfg: TrainConfig, levels, scenario, repla
 
 # ====================================================================================== run
 def git_commit() -> str:
-    from training.export import _commit
+    from firefight.training.export import _commit
     return _commit()
 
 
@@ -946,7 +944,7 @@ def _train(team: Team, cfg: TrainConfig, run_dir: Path, resume: bool, quiet: boo
             break
     result = {"run_dir": str(run_dir), "last": row, "validation": last_val}
     if export and team.lead:
-        from training.export import export_run
+        from firefight.training.export import export_run
         export_run(run_dir, run_dir / "policy")
     return result
 

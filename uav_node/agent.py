@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from firefight_msgs_json import BaTask, EpisodeLayout, UavCommand, UavStatus, WorldState
-from hierarchy.agent import Agent, Turn, ba_decides
+from firefight.levels.agent import Agent, Turn, ba_decides
 from sim_node import core as C
 from uav_node import ua as UA
 

@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
-from hierarchy.slots import hotspot_order
+from firefight.levels.slots import hotspot_order
 from sim_node import core as C
 
 MACROS = (C.GOTO_WATER, C.SCOOP, C.GOTO_HOTSPOT, C.DROP, C.RETURN)  # head index -> sim command

@@ -3,7 +3,7 @@
 An `AgentNode` declares its parameters up front, builds its level's agent (command_center_node/,
 base_node/, uav_node/ `agent.py`) with its policy, subscribes and publishes what the topic map says
 (firefight_msgs_json/topics.py) and hands every message to the agent's inbox
-(hierarchy/inbox.py), which decides when the agent's input for a step is complete. The node holds
+(firefight/runtime/inbox.py), which decides when the agent's input for a step is complete. The node holds
 no decision logic: it moves bytes between DDS and the inbox, publishes what the agent says, and
 logs, and once a second reports its health on /diagnostics (firefight_ros/diagnostics.py). On the
 topics a decision waits for, a writer whose QoS liveliness lapses is a dead peer: the inbox stops
@@ -14,7 +14,7 @@ keeps running (the simulator's lockstep timeout then covers the step).
 
 Parameters (all read-only; `ros2_ws/params.yaml`):
   suite, scenario_file, levels_file  the scenario and levels, the same for every node of a graph
-  policy                             "scripted" (default), "random", or a policy folder (training/policy_folder.py)
+  policy                             "scripted" (default), "random", or a policy folder (firefight/policies.py)
   sample                             with a policy folder: sample the masked heads with the agent's
                                      seeded generator instead of argmax (default false)
   base_id / uav_id                   the base and UAV nodes' index
@@ -38,8 +38,8 @@ from firefight_msgs_json.topics import TopicMap
 from firefight_ros.diagnostics import DIAGNOSTICS, DIAGNOSTICS_QOS, ERROR, OK, PERIOD_S, WARN, status_array
 from firefight_ros.params import ParameterError, declare, declare_world
 from firefight_ros.qos import profile
-from hierarchy.inbox import AgentInbox
-from hierarchy.runner import agent_policy
+from firefight.runtime.inbox import AgentInbox
+from firefight.policies import agent_policy
 
 
 class AgentNode(Node):
@@ -49,7 +49,7 @@ class AgentNode(Node):
         super().__init__(node_name or default_name, **kwargs)
         self.scenario, self.levels = declare_world(self)
         self.policy_spec = declare(self, "policy", "scripted",
-                                   "scripted, random, or a policy folder (training/policy_folder.py)")
+                                   "scripted, random, or a policy folder (firefight/policies.py)")
         self.sample = declare(self, "sample", False, "with a policy folder: sample the masked heads (default argmax)")
         agent_id = self.declare_agent_id()
         try:

@@ -10,6 +10,7 @@ name. The process ends when the simulator's episode does (its `exit_when_done`),
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 
 import rclpy
@@ -20,6 +21,17 @@ from firefight_msgs_json.topics import NAMESPACE
 from firefight_ros.params import ParameterError
 from firefight_ros.run import die_with_parent
 from sim_node.scenario import SUITES, load_scenario
+
+
+# The node classes, loaded by name as a ROS component container loads its components: the glue
+# below the nodes depends on none of them.
+COMPONENTS = {"sim": "sim_node.node:SimNode", "cca": "command_center_node.node:CommandCentreNode",
+              "ba": "base_node.node:BaseNode", "uav": "uav_node.node:UavNode"}
+
+
+def component(kind: str):
+    module, cls = COMPONENTS[kind].split(":")
+    return getattr(importlib.import_module(module), cls)
 
 
 def node_names(scenario) -> list[str]:
@@ -34,10 +46,7 @@ def main(argv=None) -> int:
     p.add_argument("--scenario", metavar="FILE")
     args = p.parse_args(remove_ros_args(argv)[1:])
     scenario = load_scenario(path=args.scenario) if args.scenario else load_scenario(args.suite)
-    from base_node.node import BaseNode
-    from command_center_node.node import CommandCentreNode
-    from sim_node.node import SimNode
-    from uav_node.node import UavNode
+    SimNode, CommandCentreNode, BaseNode, UavNode = (component(k) for k in ("sim", "cca", "ba", "uav"))
     rclpy.init(args=argv)
     nodes = []
     try:

@@ -5,7 +5,7 @@ episode goes (docs/interfaces.md, 'Watching the graph'):
 
 - every agent node: `policy`, `policy_loaded` (a node whose policy does not load does not start),
   `decision` (argmax or sampled), `episode`, `step`, `last_decision_step`, `fallbacks` (decisions
-  this episode without an input that did not come: hierarchy/links.py), `messages_malformed`,
+  this episode without an input that did not come: firefight/runtime/links.py), `messages_malformed`,
   `messages_refused`, `messages_cut` (dropped by a cut link), `peers_lost` (by liveliness),
   `callback_errors`; level WARN while its latest decision was a fallback or a peer is lost, ERROR
   after a callback failed since the last report;

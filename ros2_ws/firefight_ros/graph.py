@@ -64,7 +64,7 @@ class GraphConfig:
 
 
 def method_label(policy: str, sample: bool) -> str:
-    """The method name `firefight sim` gives the same policies (evaluation/methods.py)."""
+    """The method name `firefight sim` gives the same policies (firefight/evaluation/methods.py)."""
     if policy in ("scripted", "random"):
         return policy
     return "hmappo_sample" if sample else "hmappo"
@@ -174,8 +174,8 @@ class Graph:
         before 15 processes would each compile them at the same time on a fresh machine. Seconds."""
         t0 = time.monotonic()
         os.environ.setdefault("NUMBA_CACHE_DIR", str(REPO / ".numba_cache"))
-        from hierarchy.env import HierarchicalEnv
-        from hierarchy.runner import scripted
+        from firefight.runtime.env import HierarchicalEnv
+        from firefight.runtime.runner import scripted
         env = HierarchicalEnv(self.scenario)
         env.use(scripted(env.caps).policies, True)
         env.reset(self.cfg.seed)

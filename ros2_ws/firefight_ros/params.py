@@ -11,8 +11,8 @@ from pathlib import Path
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
-from hierarchy.config import DEFAULT as DEFAULT_LEVELS
-from hierarchy.config import LevelsError, check_fits, load_levels
+from firefight.levels.config import DEFAULT as DEFAULT_LEVELS
+from firefight.levels.config import LevelsError, check_fits, load_levels
 from sim_node.scenario import SUITES, ScenarioError, load_scenario
 
 

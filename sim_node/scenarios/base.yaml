@@ -49,7 +49,7 @@ hotspots:
   slot_capacity: 20             # paper §5.5: "an unused fixed-capacity hotspot slot is activated"; K = 20 slots (paper §3.2)
   max_uavs_per_hotspot: 1       # paper §2.4: "normally at most one UAV is assigned to a hotspot at a time"
   uavs_per_hotspot_rule: fixed  # reading (calibration): fixed (max_uavs_per_hotspot) | by_intensity (the drops it still needs)
-  injected_capacity: 10         # assumed: identities kept free for fires a user injects (issue 13; never used otherwise)
+  injected_capacity: 10         # assumed: identities kept free for fires a user injects (never used otherwise)
 
 fire:
   spread: true                  # paper §2.4: on in static and dynamic suites

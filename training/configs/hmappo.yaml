@@ -1,7 +1,7 @@
 # H-MAPPO-LSTM at the paper's sizes (paper §4.1-4.3, §5.2); fields and their sources: training/config.py.
 # Every value here is the default of training/config.py unless it says otherwise.
 name: hmappo
-suite: static              # issue 10: the benchmark policy trains on static
+suite: static              # the benchmark policy trains on static
 seed: 0
 num_envs: 16               # assumption: environments of the run, split over the workers
 workers: 2                 # one training process per core here: 1.51x one process (bench/bench_train.py --workers 1,2)

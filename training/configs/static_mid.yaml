@@ -1,7 +1,7 @@
 # static with mid-size networks: the longer CPU run whose validation curve docs/training.md shows.
 extends: small_learn.yaml
 name: static_mid
-suite: static              # issue 10: the benchmark policy trains on static
+suite: static              # the benchmark policy trains on static
 entropy_coef: 0.05         # assumption, chosen on validation seeds (docs/training.md)
 lr_actor: 3.0e-4           # paper §5.2
 total_updates: 200

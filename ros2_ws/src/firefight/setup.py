@@ -15,8 +15,9 @@ from setuptools import setup
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]  # the repository
-PACKAGES = ["firefight", "sim_node", "baselines", "firefight_msgs_json", "command_center_node", "base_node",
-            "uav_node", "hierarchy", "evaluation", "training", "firefight_ros"]
+PACKAGES = ["sim_node", "firefight_msgs_json", "command_center_node", "base_node", "uav_node", "firefight_ros",
+            "firefight", "firefight.levels", "firefight.runtime", "firefight.baselines", "firefight.evaluation",
+            "firefight.training"]
 
 
 def rel(path: Path) -> str:
@@ -24,15 +25,17 @@ def rel(path: Path) -> str:
     return os.path.relpath(path, HERE)
 
 
-DIRS = {p: rel(ROOT / p) for p in PACKAGES}
+DIRS = {p: rel(ROOT / p.replace(".", "/")) for p in PACKAGES}
 DIRS["firefight_ros"] = rel(ROOT / "ros2_ws" / "firefight_ros")
+DIRS["firefight.training"] = rel(ROOT / "training")
 
 setup(
     name="firefight",
     version="0.1.0",
     packages=PACKAGES,
     package_dir=DIRS,
-    package_data={"sim_node": ["scenarios/*.yaml"], "hierarchy": ["levels.yaml"],
+    package_data={"sim_node": ["scenarios/*.yaml"], "firefight.levels": ["levels.yaml"],
+                  "firefight.baselines": ["planners.yaml"], "firefight.training": ["configs/*.yaml"],
                   "firefight_msgs_json": ["schema/*.json"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/firefight"]),

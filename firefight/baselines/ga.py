@@ -4,7 +4,7 @@ The chromosome is N x L integers (L = 10): row i is UAV i's task list, a gene is
 over the hotspots active now; 0 = no task). Each minute the GA starts from a random population
 and runs a fixed number of generations:
 
-    evaluate every plan (fitness = -J of the plan, from `baselines/plan_cost.py`, the whole
+    evaluate every plan (fitness = -J of the plan, from `firefight/baselines/plan_cost.py`, the whole
       population in one compiled call)
     repeat `generations` times:
       the `elites` best plans survive unchanged (our assumption; the text is silent)
@@ -16,7 +16,7 @@ and runs a fixed number of generations:
 
 The generation loop is the Python below (`run_ga`); breeding and the population's evaluation
 are compiled kernels. The best plan found is flown by `PlanExecutor` until the next minute. Every number above lives in
-`baselines/planners.yaml`. The GA's random numbers come from its own SplitMix64 stream, seeded by
+`firefight/baselines/planners.yaml`. The GA's random numbers come from its own SplitMix64 stream, seeded by
 the episode seed and the step, so a seed gives the same episode alone or in a batch, and no draw
 of the simulator's own streams depends on it.
 """
@@ -32,7 +32,7 @@ import numpy as np
 import yaml
 from numba import njit, uint64
 
-from baselines import plan_cost as PC
+from firefight.baselines import plan_cost as PC
 from sim_node import core as C
 
 CONFIG_PATH = Path(__file__).with_name("planners.yaml")

@@ -85,7 +85,7 @@ class Capacities(_S):
 
     @property
     def flat_actions(self) -> int:
-        """Flat MAPPO's Discrete action (hierarchy/flat_env.py): a goto_water per source slot, scoop,
+        """Flat MAPPO's Discrete action (firefight/runtime/flat_env.py): a goto_water per source slot, scoop,
         a goto_hotspot per hotspot slot, drop, return."""
         return self.ua_source_head + 1 + self.flat_hotspot_head + 2
 

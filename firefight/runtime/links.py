@@ -5,8 +5,8 @@ names them "ba_1|cca"). The simulator host applies a link injection from its ste
 links cut in every world state (`WorldState.links_cut`); a message sent at step s over a link cut
 at step s is not delivered, both ways. Two transports apply that one rule:
 
-- the in-process bus (hierarchy/env.py) drops the message at routing;
-- on the node graph every receiver runs a `LinkFilter` under its inbox (hierarchy/inbox.py): it
+- the in-process bus (firefight/runtime/env.py) drops the message at routing;
+- on the node graph every receiver runs a `LinkFilter` under its inbox (firefight/runtime/inbox.py): it
   reads the cut set from the world states and drops what a cut link carries before the agent or
   the waiting rule sees it. The agents never read `links_cut`; like a real outage, a cut shows to
   them only as a message that does not come. The inbox learns from the filter that no message from
@@ -23,7 +23,7 @@ counts them from the schedule for the metrics (`link_fallbacks`), the same on ei
 from __future__ import annotations
 
 from firefight_msgs_json import BaSummary, BaTask, CcaAssignment, EpisodeLayout, Event, UavCommand, UavStatus, WorldState
-from hierarchy.agent import ba_decides, cca_decides
+from firefight.levels.agent import ba_decides, cca_decides
 from sim_node.injections import link_name, uav_base
 
 FALLBACK_KINDS = ("ba_kept_assignment", "uav_kept_task", "cca_kept_summary")

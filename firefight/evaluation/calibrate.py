@@ -30,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from evaluation.harness import evaluate, write_rows
-from evaluation.methods import METHODS
+from firefight.evaluation.harness import evaluate, write_rows
+from firefight.evaluation.methods import METHODS
 from sim_node import core as C
 from sim_node.scenario import SUITES, load_scenario
 
@@ -241,7 +241,7 @@ def render(rows: list[Row], seeds: list[int], title: str, extra: str = "") -> st
              "Made by `bash bench/run_calibration.sh` (readings: docs/assumptions.md, 'Calibration readings'). "
              f"Seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} per suite). Ours: the statistic over runs with its "
              "bootstrap 95 % interval. Band: 2 sqrt(SE_ours^2 + SE_paper^2). Verdict: pass / miss for the "
-             "targets, report for rows shown for diagnosis (evaluation/calibrate.py).", "",
+             "targets, report for rows shown for diagnosis (firefight/evaluation/calibrate.py).", "",
              "| suite | figure | method | paper | ours [95 % CI] | band | verdict |", "|---|---|---|---|---|---|---|"]
     for row in rows:
         est, se, lo, hi = bootstrap(row.ours, row.stat)

@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from baselines import plan_cost as PC
+from firefight.baselines import plan_cost as PC
 from sim_node import core as C
 
 CONFIG_PATH = Path(__file__).with_name("planners.yaml")

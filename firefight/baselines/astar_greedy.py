@@ -2,7 +2,7 @@
 
 The assignment rule is Greedy's, unchanged. Every minute the route of each assigned UAV, position
 -> water -> hotspot -> base, is re-planned with A* on the 100 m no-fly raster (8-connected, exact:
-`baselines/grid_astar.py`): the water source is the one with the shortest grid route, and a UAV
+`firefight/baselines/grid_astar.py`): the water source is the one with the shortest grid route, and a UAV
 whose route would break the fuel reserve goes home to refuel.
 
 A route is planned from where the UAV next acts: its present cell when it is idle, else the site
@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from baselines.greedy import GreedyPolicy
-from baselines.grid_astar import SIDE, GridAStar, octile
+from firefight.baselines.greedy import GreedyPolicy
+from firefight.baselines.grid_astar import SIDE, GridAStar, octile
 from sim_node import core as C
 
 

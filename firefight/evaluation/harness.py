@@ -18,7 +18,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from evaluation.methods import make_method, parse_method
+from firefight.evaluation.methods import make_method, parse_method
 from sim_node.injections import load_injections
 from sim_node.scenario import load_scenario
 

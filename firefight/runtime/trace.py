@@ -2,7 +2,7 @@
 commands the simulator applied, its refusals and each level's reward (`firefight sim --trace`,
 compared by `firefight diff`).
 
-`step_line` writes a line; the in-process runner (hierarchy/runner.py) calls it with the bus's
+`step_line` writes a line; the in-process runner (firefight/runtime/runner.py) calls it with the bus's
 step log. `GraphTrace` rebuilds the same lines from what a simulator hears in the node graph, where
 messages arrive in any order: it puts each step's messages in bus order (simulator, CCA, bases,
 UAVs; each sender's in (boot_id, seq) order) and computes the rewards from snapshots of the true
@@ -21,9 +21,9 @@ import msgspec
 import numpy as np
 
 from firefight_msgs_json import BaSummary, CcaAssignment, EpisodeLayout, UavCommand, UavStatus, WorldState
-from hierarchy.agent import ba_decides, cca_decides
-from hierarchy.centralised import RewardModel
-from hierarchy.links import receivers
+from firefight.levels.agent import ba_decides, cca_decides
+from firefight.runtime.centralised import RewardModel
+from firefight.runtime.links import receivers
 from sim_node.injections import link_name
 
 
@@ -64,7 +64,7 @@ class GraphTrace:
     def __init__(self, scenario, levels, sim):
         self.levels, self.sim = levels, sim
         self.n_bases, self.n_uav = scenario.n_bases, scenario.n_uavs
-        self.home = np.repeat(np.arange(self.n_bases), scenario.uav.per_base)
+        self.home = scenario.uav_homes
         self.rewards = RewardModel(levels, scenario)
         self.rank = {"sim": 0, "cca": 1}
         self.rank.update({f"ba_{j}": 2 + j for j in range(self.n_bases)})

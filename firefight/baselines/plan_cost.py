@@ -46,7 +46,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from baselines.greedy import timed_decision
+from firefight.baselines.greedy import timed_decision
 from sim_node import core as C
 from sim_node import geometry
 

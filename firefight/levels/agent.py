@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from firefight_msgs_json import EpisodeLayout, Outbox, WorldState
-from hierarchy.config import Intervals, Levels
+from firefight.levels.config import Intervals, Levels
 from sim_node.scenario import Scenario
 from sim_node.view import WorldView
 
@@ -148,7 +148,7 @@ class Agent:
 
     def fallback(self, note: str) -> None:
         """It decides without an input its schedule expects (a cut link, a dead peer): the last
-        valid command stays in force (paper §4.2, hierarchy/links.py)."""
+        valid command stays in force (paper §4.2, firefight/runtime/links.py)."""
         self.fallbacks += 1
         self.fallback_notes.append(f"{self.name}: fallback at step {self.t}: {note}")
 

@@ -37,34 +37,34 @@ class HierarchyRun:
     """The three-level hierarchy (CCA -> BA -> UA) with one policy per level."""
 
     def __init__(self, scenario, make_method):
-        from hierarchy.env import HierarchicalEnv
+        from firefight.runtime.env import HierarchicalEnv
         self.env = HierarchicalEnv(scenario)
         self.method = make_method(self.env.caps)
         self.name, self.flight_mode = self.method.name, self.method.flight_mode
 
     def run(self, seed, trace=None, record=False, injections=()):
-        from hierarchy.runner import run_hierarchy
+        from firefight.runtime.runner import run_hierarchy
         self.env.host.injections = list(injections)  # applied from the next reset on
         return run_hierarchy(self.env, self.method, seed, trace=trace, record=record)
 
 
 def _reference(scenario):
-    from baselines.reference import ReferencePolicy
+    from firefight.baselines.reference import ReferencePolicy
     return SimPolicyMethod(scenario, ReferencePolicy())
 
 
 def _greedy(scenario):
-    from baselines.greedy import GreedyPolicy
+    from firefight.baselines.greedy import GreedyPolicy
     return SimPolicyMethod(scenario, GreedyPolicy())
 
 
 def _astar_greedy(scenario):
-    from baselines.astar_greedy import AStarGreedyPolicy
+    from firefight.baselines.astar_greedy import AStarGreedyPolicy
     return SimPolicyMethod(scenario, AStarGreedyPolicy())
 
 
 def _ga(scenario, config="ga"):
-    from baselines.ga import GAPolicy, load_ga_config
+    from firefight.baselines.ga import GAPolicy, load_ga_config
     return SimPolicyMethod(scenario, GAPolicy(load_ga_config(config)))
 
 
@@ -73,29 +73,29 @@ def _ga_reduced(scenario):
 
 
 def _optimizer_vrp(scenario, **override):
-    from baselines.optimizer import RoutingPolicy, load_optimizer_config
+    from firefight.baselines.optimizer import RoutingPolicy, load_optimizer_config
     return SimPolicyMethod(scenario, RoutingPolicy(load_optimizer_config("optimizer_vrp", **override)))
 
 
 def _optimizer_lsa(scenario):
-    from baselines.optimizer import AssignmentPolicy, load_optimizer_config
+    from firefight.baselines.optimizer import AssignmentPolicy, load_optimizer_config
     return SimPolicyMethod(scenario, AssignmentPolicy(load_optimizer_config("optimizer_lsa")))
 
 
 def _scripted(scenario):
-    from hierarchy.runner import scripted
+    from firefight.runtime.runner import scripted
     return HierarchyRun(scenario, scripted)
 
 
 def _random(scenario):
-    from hierarchy.runner import random_masked
+    from firefight.runtime.runner import random_masked
     return HierarchyRun(scenario, random_masked)
 
 
 def _torchscript(scenario, folder, greedy):
-    from hierarchy.config import load_levels
-    from hierarchy.runner import torchscript
-    from training.policy_folder import PolicyFolderError
+    from firefight.levels.config import load_levels
+    from firefight.runtime.runner import torchscript
+    from firefight.policies import PolicyFolderError
     try:
         return HierarchyRun(scenario, lambda caps: torchscript(folder, load_levels(), scenario, greedy))
     except PolicyFolderError as e:
@@ -103,9 +103,9 @@ def _torchscript(scenario, folder, greedy):
 
 
 def _flat_mappo(scenario, folder):
-    from hierarchy.config import load_levels
-    from hierarchy.flat_env import FlatTorchScriptPolicy
-    from training.policy_folder import PolicyFolderError
+    from firefight.levels.config import load_levels
+    from firefight.runtime.flat_env import FlatTorchScriptPolicy
+    from firefight.policies import PolicyFolderError
     try:
         return SimPolicyMethod(scenario, FlatTorchScriptPolicy(folder, load_levels(), scenario))
     except PolicyFolderError as e:
@@ -143,7 +143,7 @@ METHODS: dict[str, Method] = {
     "greedy": Method(_greedy, help="the paper's Greedy baseline (§5.3), direct flight"),
     "astar_greedy": Method(_astar_greedy, help="the paper's A*+Greedy baseline (§5.3), planned flight"),
     "ga": Method(_ga, help="the paper's GA baseline (§5.3), rerun every minute, direct flight"),
-    "ga_reduced": Method(_ga_reduced, help="the GA with the reduced generation budget of CI (baselines/planners.yaml)"),
+    "ga_reduced": Method(_ga_reduced, help="the GA with the reduced generation budget of CI (firefight/baselines/planners.yaml)"),
     # chosen on calibration seeds (docs/assumptions.md, 'The optimiser'): the routing plan
     "optimizer": Method(_optimizer_vrp, help="what a practitioner would deploy: the routing plan of optimizer_vrp"),
     "optimizer_vrp": Method(_optimizer_vrp, help="OR-Tools rolling-horizon routing with reloads, every minute, planned flight"),
@@ -151,7 +151,7 @@ METHODS: dict[str, Method] = {
     "scripted": Method(_scripted, help="the three-level hierarchy with scripted policies"),
     "random": Method(_random, help="the three-level hierarchy with masked random policies"),
     "hmappo": Method(_hmappo, value="DIR", help="the hierarchy with the exported TorchScript policies of a policy "
-                                                "folder (training/policy_folder.py), argmax, each agent at batch 1 "
+                                                "folder (firefight/policies.py), argmax, each agent at batch 1 "
                                                 "on one torch thread, as the nodes run them"),
     "hmappo_sample": Method(_hmappo_sample, value="DIR", help="as hmappo=DIR, each agent sampling its masked heads "
                                                               "with its own seeded generator"),

@@ -1,6 +1,6 @@
 """What only the centralised trainer sees (CTDE, paper §4.3): each level's reward and the critic
 input. Both read the true simulator and the agents' records; no agent ever calls them. The
-in-process bus (hierarchy/env.py) and the batched path (hierarchy/vec_env.py) share these, so the
+in-process bus (firefight/runtime/env.py) and the batched path (firefight/runtime/vec_env.py) share these, so the
 two cannot drift apart.
 """
 

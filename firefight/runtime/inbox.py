@@ -1,13 +1,13 @@
 """An agent behind a transport that does not order messages across senders: the ROS nodes' path.
 
-The in-process bus (hierarchy/env.py) hands each agent its messages in the order of
+The in-process bus (firefight/runtime/env.py) hands each agent its messages in the order of
 docs/interfaces.md. Over DDS they arrive in any order across topics, so a node wraps its agent in
 an `AgentInbox`, which
 
 - decodes each message and refuses, with the reason, one that is malformed, a duplicate or stale
   (per stream, by (boot_id, seq): firefight_msgs_json/ordering.py), or that the agent refuses
   (another episode's, an index out of range); the agent's state is unchanged by a refused message;
-- runs the emulated network under the agent (`LinkFilter`, hierarchy/links.py): a message sent
+- runs the emulated network under the agent (`LinkFilter`, firefight/runtime/links.py): a message sent
   over a link cut at its step is dropped before the agent sees it (one that comes before its step's
   world state waits for it), and the waiting rule below does not wait for a peer whose link is cut,
   nor for one the transport says is dead (`peer_lost`: its writer's QoS liveliness lapsed) until it
@@ -40,8 +40,8 @@ from dataclasses import dataclass, field
 from firefight_msgs_json import (BaSummary, BaTask, CcaAssignment, EpisodeLayout, Event, MessageError, UavStatus,
                                  WorldState, decode)
 from firefight_msgs_json.ordering import StreamOrder
-from hierarchy.agent import Agent, ba_decides, cca_decides
-from hierarchy.links import LinkFilter
+from firefight.levels.agent import Agent, ba_decides, cca_decides
+from firefight.runtime.links import LinkFilter
 
 HELD_MAX = 256  # messages kept for an episode whose layout has not arrived (a late joiner's burst)
 # A joining agent waits for its peers' latched messages while this many newer world states arrive

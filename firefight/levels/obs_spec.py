@@ -21,7 +21,7 @@ import hashlib
 import json
 
 from firefight_msgs_json.messages import UAV_STATUS_MAX
-from hierarchy.config import Levels
+from firefight.levels.config import Levels
 
 FEATURES_VERSION = 2  # 2: status codes gained waiting_takeoff (1; the later codes moved up by one)
 STATUS = f"status/{UAV_STATUS_MAX}"  # the status code normalised by the largest one
@@ -49,7 +49,7 @@ def level_specs(levels: Levels, suite: str) -> dict:
                                    "home_distance")),
           seg("source", "entity", c.ua_sources, ("dx", "dy", "quality", "is_target")),
           seg("neighbour", "entity", c.ua_neighbours, ("dx", "dy", STATUS))]
-    # Flat MAPPO's UAV (hierarchy/flat_env.py): the UA's features, its "task" its current target,
+    # Flat MAPPO's UAV (firefight/runtime/flat_env.py): the UA's features, its "task" its current target,
     # then the global hotspot and source slots; one Discrete head (the two heads joined, exact mask)
     flat = ua + [seg("hotspot", "entity", c.flat_hotspots, ("dx", "dy", "intensity/I_norm", "priority/10")),
                  seg("global_source", "entity", c.flat_sources, ("dx", "dy", "quality"))]

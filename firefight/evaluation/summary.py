@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from evaluation.calibrate import bootstrap
-from evaluation.harness import read_rows
+from firefight.evaluation.calibrate import bootstrap
+from firefight.evaluation.harness import read_rows
 
 SUMMARY_METRICS = (("mission_time_min", "completion (min)"), ("containment_pct", "containment (%)"),
                    ("J", "J"), ("effective_drops", "effective drops"), ("fuel_t", "fuel (t)"),

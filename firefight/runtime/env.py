@@ -12,13 +12,13 @@ Each agent (command_center_node/, base_node/, uav_node/) hears and speaks only m
 simulator host (sim_node/host.py) publishes the layout, world states and events and steps from the
 UAVs' commands. This class routes every message to its subscribers in the order of
 docs/interfaces.md, the topic map the ROS graph carries unchanged, and drops the messages of a
-link the host says is cut (an injected `link` item: hierarchy/links.py). The rewards and the
+link the host says is cut (an injected `link` item: firefight/runtime/links.py). The rewards and the
 critic input are centralised (CTDE, paper §4.3): they read the true simulator and the agents'
 records; the agents never do.
 
 An action is, per level: CCA an int array (K,) of base per hotspot slot (-1 for empty slots); BA a
 pair (uav slot, hotspot slot) or None for the null action; UA a pair (macro, source slot) or None.
-`run_hierarchy` (hierarchy/runner.py) lets each agent choose with its own policy instead.
+`run_hierarchy` (firefight/runtime/runner.py) lets each agent choose with its own policy instead.
 """
 
 from __future__ import annotations
@@ -30,10 +30,10 @@ import numpy as np
 from base_node.agent import BaseAgent
 from command_center_node.agent import CommandCentreAgent
 from firefight_msgs_json import EpisodeLayout, Event, UavCommand, WorldState
-from hierarchy.agent import Turn
-from hierarchy.centralised import RewardModel, critic_input
-from hierarchy.config import Levels, check_fits, load_levels
-from hierarchy.links import FallbackCounter, receivers
+from firefight.levels.agent import Turn
+from firefight.runtime.centralised import RewardModel, critic_input
+from firefight.levels.config import Levels, check_fits, load_levels
+from firefight.runtime.links import FallbackCounter, receivers
 from sim_node.host import SimulatorHost
 from sim_node.injections import link_name
 from sim_node.scenario import Scenario
@@ -85,7 +85,7 @@ class HierarchicalEnv:
     # ------------------------------------------------------------------ routing
     def _publish(self, msgs: list) -> None:
         """Deliver in the order of docs/interfaces.md; a message over a link cut at this step is
-        dropped (hierarchy/links.py) and logged."""
+        dropped (firefight/runtime/links.py) and logged."""
         for msg in msgs:
             self.log.messages.append(msg)
             if isinstance(msg, WorldState):
@@ -177,7 +177,7 @@ class HierarchicalEnv:
         self.rewards = {"cca": r_cca, "ba": r_ba, "ua": r_ua}
 
     def critic_input(self) -> np.ndarray:
-        """The critic's input at this step (hierarchy/centralised.py): the true global state and
+        """The critic's input at this step (firefight/runtime/centralised.py): the true global state and
         the commands in force."""
         return critic_input(self.levels, self.caps, self.sim, 0, self.seed, self.tasks, self.cca.last_action,
                             [a.last_action for a in self.bas], [a.last_action for a in self.uas])

@@ -1,4 +1,14 @@
-"""A policy folder: one TorchScript file per level (or per agent) and `policy.json`, its metadata.
+"""Every policy a level's agent can run, and their loading: the one module the runtime (the bus,
+the nodes, `firefight eval`) and the trainer both import.
+
+A level policy has the shape of the exported TorchScript policy (batch-first):
+    logits, state = policy(obs (B, D) float32, mask (B, A) bool, state)
+`initial_state(n)` gives the recurrent state for n agents (None for memoryless ones).
+`RandomPolicy` (uniform over the feasible actions), `ScriptedPolicy` (each level's scripted rule)
+and `TorchScriptPolicy` (an exported file) are interchangeable; `agent_policy` picks one from a
+node's `policy` parameter.
+
+A policy folder: one TorchScript file per level (or per agent) and `policy.json`, its metadata.
 
     policies/hmappo/
         policy.json        format, obs_spec_hash, capacities, per level: actors, files, heads, state
@@ -9,7 +19,7 @@
 `policy.json`:
 
     {"format": "firefight-policy/1",
-     "obs_spec_hash": "dbb58b94ef76ce56",          # hierarchy/obs_spec.py, of the build that exported it
+     "obs_spec_hash": "dbb58b94ef76ce56",          # firefight/levels/obs_spec.py, of the build that exported it
      "suite": "static",                            # whose capacities
      "capacities": {...}, "obs_spec": {...},
      "levels": {"ua": {"actors": "shared", "file": "ua.pt",          # or "per_agent", "files": [...]
@@ -19,7 +29,7 @@
                                   # with `rule_levels` plays the scripted rule, no file
      "network": {...}, "config": {...}, "commit": "...", "validation": null}
 
-Each file holds a scripted module with the runner's policy interface (`hierarchy/runner.py`):
+Each file holds a scripted module with the policy interface above:
 `logits, state = module(obs (B, D) float32, mask (B, A) bool, state)`, state `(h, c)` each
 `(B, layers, hidden)`, and `module.initial_state(B)`; `torch.jit.load` alone loads it.
 `load_policy_folder(dir, levels, suite)` refuses a folder whose `obs_spec_hash` is not this
@@ -36,7 +46,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hierarchy.obs_spec import obs_spec_hash
+from base_node import ba as BA
+from command_center_node import cca as CCA
+from firefight.levels.obs_spec import obs_spec_hash
+from uav_node import ua as UA
 
 FORMAT = "firefight-policy/1"
 METADATA = "policy.json"
@@ -58,6 +71,34 @@ def use_one_thread() -> None:
         torch.set_num_interop_threads(1)
     except RuntimeError:  # already set, or inter-op work has started: it stays as it is
         pass
+
+
+class RandomPolicy:
+    """Uniform over the feasible actions of every head."""
+
+    def initial_state(self, n):
+        return None
+
+    def __call__(self, obs, mask, state):
+        return np.zeros(mask.shape, np.float32), state
+
+
+class ScriptedPolicy:
+    """The scripted rule of one level (CCA: nearest base with load balance; BA: nearest available
+    UAV to the most urgent pending hotspot; UA: the reference behaviour), from obs and mask only."""
+
+    def __init__(self, level: str, caps):
+        self.level, self.caps = level, caps
+
+    def initial_state(self, n):
+        return None
+
+    def __call__(self, obs, mask, state):
+        if self.level == "cca":
+            return CCA.scripted_logits(obs, mask, self.caps), state
+        if self.level == "ba":
+            return BA.scripted_logits(obs, mask, self.caps.ba_uavs), state
+        return UA.scripted_logits(obs, mask, self.caps.ua_sources), state
 
 
 class TorchScriptPolicy:
@@ -102,7 +143,6 @@ class PolicyFolder:
         """A freshly loaded module for one agent (its own, as each node loads its own); the
         scripted rule for a level the folder marks `"actors": "rule"`."""
         if self.meta["levels"][level]["actors"] == "rule":
-            from hierarchy.runner import ScriptedPolicy
             return ScriptedPolicy(level, self.caps)
         return TorchScriptPolicy(self.file_for(level, agent))
 
@@ -152,3 +192,16 @@ def load_policy_folder(path, levels, suite: str, required: tuple = LEVELS) -> Po
             if not (path / f).is_file():
                 raise PolicyFolderError(f"{path}: `levels.{level}` names {f}, which is not there")
     return PolicyFolder(path, meta, levels.capacities_for(suite))
+
+
+def agent_policy(spec: str, level: str, agent: int, levels, scenario, sample: bool = False):
+    """One agent's policy from a node's `policy` parameter: "scripted", "random" or a policy folder;
+    returns (policy, greedy). A folder's policy is argmax unless `sample`."""
+    caps = levels.capacities_for(scenario.name)
+    if spec == "scripted":
+        return ScriptedPolicy(level, caps), True
+    if spec == "random":
+        return RandomPolicy(), False
+    folder = load_policy_folder(spec, levels, scenario.name)
+    use_one_thread()
+    return folder.policy(level, agent), not sample

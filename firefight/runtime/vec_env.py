@@ -9,7 +9,7 @@
         for end in venv.finished:                   # episodes that ended in that step (then reset)
             ...
 
-This is the training path. It applies the agents' own rules (hierarchy/agent.py and the three
+This is the training path. It applies the agents' own rules (firefight/levels/agent.py and the three
 level folders: task bookkeeping, decoding, summaries) with the same compiled builders, straight on
 the simulator's batched arrays, so its observations and masks equal, bit for bit, what the agent
 classes build from their messages for the same state (tests/test_vec_env.py). Without link cuts the
@@ -41,9 +41,9 @@ import numpy as np
 
 from base_node import ba as BA
 from command_center_node import cca as CCA
-from hierarchy.agent import ba_decides, cca_decides
-from hierarchy.centralised import RewardModel, critic_input
-from hierarchy.config import TRAINING_SEED_BASE, Levels, check_fits, load_levels, training_seed
+from firefight.levels.agent import ba_decides, cca_decides
+from firefight.runtime.centralised import RewardModel, critic_input
+from firefight.levels.config import TRAINING_SEED_BASE, Levels, check_fits, load_levels, training_seed
 from sim_node import core as C
 from sim_node.metrics import episode_metrics
 from sim_node.scenario import Scenario
@@ -348,7 +348,7 @@ class HierarchyVecEnv:
         return self.caps.critic
 
     def critic_input(self, b: int) -> np.ndarray:
-        """Environment b's critic input now (hierarchy/centralised.py)."""
+        """Environment b's critic input now (firefight/runtime/centralised.py)."""
         ba = [None if a[0] < 0 else tuple(a) for a in self.ba_last[b]]
         ua = [None if a[0] < 0 else tuple(a) for a in self.ua_last[b]]
         return critic_input(self.levels, self.caps, self.sim, b, int(self.seeds[b]), self.tasks[b],

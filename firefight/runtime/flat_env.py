@@ -23,8 +23,8 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from command_center_node import cca as CCA
-from hierarchy.config import Levels, check_fits, load_levels, training_seed
-from hierarchy.vec_env import EpisodeEnd, LevelRows, seed_streams
+from firefight.levels.config import Levels, check_fits, load_levels, training_seed
+from firefight.runtime.vec_env import EpisodeEnd, LevelRows, seed_streams
 from sim_node import core as C
 from sim_node.metrics import episode_metrics
 from sim_node.scenario import Scenario, load_scenario
@@ -386,7 +386,7 @@ class FlatTorchScriptPolicy:
     flight_mode = "planned"
 
     def __init__(self, folder, levels, scenario):
-        from training.policy_folder import load_policy_folder, use_one_thread
+        from firefight.policies import load_policy_folder, use_one_thread
         self.folder = load_policy_folder(folder, levels, scenario.name, required=("flat",))
         use_one_thread()
         self.levels, self.caps = levels, levels.capacities_for(scenario.name)

@@ -22,7 +22,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from evaluation.harness import read_rows
+from firefight.evaluation.harness import read_rows
 
 DYNAMIC = ("dynamic-low", "dynamic-medium", "dynamic-high")
 SCALE = ("scale-small", "scale-medium", "scale-large")
@@ -160,7 +160,7 @@ def plot_all(root: str | Path, figures: dict | None = None) -> list[str]:
             ax.tick_params(axis="x", labelsize=7)
             ax.grid(axis="y", alpha=0.3, which="both")
             save(fig, "fig6_replanning.png")
-    from evaluation.summary import summary_markdown
+    from firefight.evaluation.summary import summary_markdown
     if suites:
         (root / "summary.md").write_text(summary_markdown(root))
         written.append(str(root / "summary.md"))
