@@ -32,10 +32,10 @@ import numpy as np
 import torch
 
 from firefight.policies import ScriptedPolicy
-from firefight.runtime.vec_env import LEVELS, HierarchyVecEnv
-from firefight.training.config import load_config
-from firefight.training.train import (Collector, build_models, levels_for, make_sequences, rule_actions,
-                            scenario_for, update_level, validate)
+from firefight.runtime.vec_env import LEVELS
+from firefight.training.models import load_run
+from firefight.training.rollout import Collector, Players, make_venv, play_step, validate
+from firefight.training.train import make_sequences, update_level
 
 
 def main(argv=None) -> int:
@@ -46,51 +46,36 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     run = Path(args.run_dir)
-    cfg = load_config(run / "config.yaml")
-    levels, sc = levels_for(cfg), scenario_for(cfg)
-    models = build_models(cfg, levels, sc)
-    ck = torch.load(run / "checkpoint.pt", weights_only=False)
-    for lv, m in models.items():
-        m.load_state_dict(ck["models"][lv])
+    cfg, levels, sc, models, ck = load_run(run)
     print(f"{run}: update {ck['update']}, suite {sc.name}")
 
-    venv = HierarchyVecEnv(sc, 8, levels, seed=0)
+    venv = make_venv(cfg, levels, sc, 8, 0)
     venv.reset(list(range(10000, 10008)))
-    state = {lv: [torch.zeros(8, n, *models[lv].actor_state(1)[0].shape[1:]) for _ in range(2)]
-             for lv, n in venv.n_agents.items()}
     picks = collections.Counter()
     top_share = {"trained": [], "scripted": []}  # per CCA decision with >= 2 slots assigned
     caps = levels.capacities_for(sc.name)
     rule = ScriptedPolicy("cca", caps)
     rules = {lv: ScriptedPolicy(lv, caps) for lv in cfg.rule_levels}
+    players = Players(models, 8, venv.n_agents, rules=rules, greedy=True)
+
+    def tally(lv, d):
+        if d.logits is None:  # a rule level
+            return
+        obs, mask, act = d.rows.obs[d.live], d.rows.mask[d.live], d.actions[d.live]
+        if lv == "cca":
+            ruled = models[lv].heads.rule_actions(rule(obs, mask, None)[0], mask)
+            for who, picked in (("trained", act), ("scripted", ruled)):
+                for row in picked:
+                    bases = row[row >= 0]
+                    if bases.size >= 2:
+                        top_share[who].append(np.bincount(bases).max() / bases.size)
+        if lv == "ua":
+            for r in np.flatnonzero(models[lv].heads.has_choice(mask)):
+                offered = tuple(int(x) for x in np.flatnonzero(mask[r, :5]))
+                picks[(offered, int(act[r, 0]), bool(obs[r, 0]))] += 1
+
     for _ in range(args.steps):
-        for lv in LEVELS:
-            m, rows = models[lv], venv.observe(lv)
-            actions = np.full((len(rows.env), m.heads.count), -1, np.int64)
-            live = np.flatnonzero(~rows.null)
-            if live.size and lv in rules:
-                actions[live] = rule_actions(rules[lv], m.heads, rows.obs[live], rows.mask[live])
-            elif live.size:
-                et, at = torch.from_numpy(rows.env[live]), torch.from_numpy(rows.agent[live])
-                mask = torch.from_numpy(rows.mask[live])
-                with torch.no_grad():
-                    logits, (h, c) = m.run_actors(m.actors, torch.from_numpy(rows.obs[live])[:, None], mask[:, None],
-                                                  (state[lv][0][et, at], state[lv][1][et, at]), at)
-                    state[lv][0][et, at], state[lv][1][et, at] = h, c
-                    act, _ = m.heads.sample(logits[:, 0], mask, greedy=True)
-                actions[live] = act.numpy()
-                if lv == "cca":
-                    ruled = m.heads.rule_actions(rule(rows.obs[live], rows.mask[live], None)[0], rows.mask[live])
-                    for who, picked in (("trained", act.numpy()), ("scripted", ruled)):
-                        for row in picked:
-                            bases = row[row >= 0]
-                            if bases.size >= 2:
-                                top_share[who].append(np.bincount(bases).max() / bases.size)
-                if lv == "ua":
-                    for r in np.flatnonzero(m.heads.has_choice(rows.mask[live])):
-                        offered = tuple(int(x) for x in np.flatnonzero(rows.mask[live][r, :5]))
-                        picks[(offered, int(act[r, 0]), bool(rows.obs[live][r, 0]))] += 1
-            venv.act(lv, actions)
+        play_step(venv, players, tally)
     print("argmax UA choices (offered, taken, has task): count")
     for k, v in picks.most_common(10):
         print(f"  {k}: {v}")
@@ -109,17 +94,17 @@ def main(argv=None) -> int:
         seq = make_sequences(transitions[lv], small, m, cfg.reward_clip.get(lv))
         if seq is None:
             continue
-        t = {k: (torch.from_numpy(v) if isinstance(v, np.ndarray) else v) for k, v in seq.items()}
+        t = seq.tensors()
 
         def logp():
             with torch.no_grad():
-                logits, _ = m.run_actors(m.actors, t["obs"], t["mask"], (t["actor_h"], t["actor_c"]), t["agent"])
-                return m.heads.log_prob_entropy(logits, t["mask"], t["action"])[0].numpy()
+                logits, _ = m.run_actors(m.actors, t.obs, t.mask, (t.actor_h, t.actor_c), t.agent)
+                return m.heads.log_prob_entropy(logits, t.mask, t.action)[0].numpy()
         before = logp()
         update_level(m, seq, table, small, gen)
-        change = (logp() - before)[seq["choice"]]
+        change = (logp() - before)[seq.choice]
         print(f"{lv}: corr(change of log-prob over one update, advantage) = "
-              f"{np.corrcoef(change, seq['adv'][seq['choice']])[0, 1]:.3f} over {int(seq['choice'].sum())} samples")
+              f"{np.corrcoef(change, seq.adv[seq.choice])[0, 1]:.3f} over {int(seq.choice.sum())} samples")
 
     for lv in LEVELS:  # reload: the update above moved the weights
         models[lv].load_state_dict(ck["models"][lv])

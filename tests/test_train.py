@@ -1,4 +1,4 @@
-"""The trainer (training/train.py, training/ppo.py): GAE over uneven decision intervals against
+"""The trainer (training/train.py, rollout.py, ppo.py): GAE over uneven decision intervals against
 hand-computed values, the PPO loss and clip fraction on a constructed batch, masked heads (never an
 invalid action, joint log-prob = sum of the applicable heads, the same as the agents' own
 `select`), sequences cut at resets with the right stored states, checkpoint -> resume gives the
@@ -23,7 +23,9 @@ from simkit import scenario as user_scenario  # noqa: E402
 from firefight.training.config import TrainConfigError, from_dict, load_config, parse_overrides, to_dict  # noqa: E402
 from firefight.training.export import export_run  # noqa: E402
 from firefight.training.ppo import Heads, chunk_positions, gae, normalise_advantages, ppo_policy_loss  # noqa: E402
-from firefight.training.train import Collector, build_models, levels_for, make_sequences, scenario_for, train  # noqa: E402
+from firefight.training.models import build_models, levels_for, scenario_for  # noqa: E402
+from firefight.training.rollout import Collector  # noqa: E402
+from firefight.training.train import make_sequences, train  # noqa: E402
 from uav_node import ua as UA  # noqa: E402
 
 torch.set_num_threads(1)
@@ -178,32 +180,32 @@ def test_a_rollout_is_cut_into_sequences_aligned_with_episode_resets(tmp_path):
         tr, m = transitions[level], models[level]
         assert tr["closed"].all(), "every transition is closed (next decision, episode end or rollout end)"
         seq = make_sequences(tr, cfg, m, None)
-        valid = seq["valid"]
+        valid = seq.valid
         assert valid.sum() == len(tr["env"]) and valid.shape[1] == cfg.seq_len
         # an episode's first decision only ever opens a sequence, and its stored state is the reset state
-        assert not seq["episode_first"][:, 1:].any()
-        opens = seq["episode_first"][:, 0]
-        assert opens.sum() > 0 and (seq["actor_h"][torch.from_numpy(opens)] == 0).all()
+        assert not seq.episode_first[:, 1:].any()
+        opens = seq.episode_first[:, 0]
+        assert opens.sum() > 0 and (seq.actor_h[torch.from_numpy(opens)] == 0).all()
         # valid entries are a prefix of each sequence
         assert (np.diff(valid.astype(int), axis=1) <= 0).all()
         # each entry's advantage and return are its own: return - advantage = the value it stored
-        assert np.allclose((seq["returns"] - seq["adv_raw"])[valid], seq["value_old"][valid])
+        assert np.allclose((seq.returns - seq.adv_raw)[valid], seq.value_old[valid])
         # replaying each sequence from its stored state reproduces the collected log-probabilities
-        obs, mask = torch.from_numpy(seq["obs"]), torch.from_numpy(seq["mask"])
+        obs, mask = torch.from_numpy(seq.obs), torch.from_numpy(seq.mask)
         with torch.no_grad():
-            logits, _ = m.run_actors(m.actors, obs, mask, (seq["actor_h"], seq["actor_c"]), torch.from_numpy(seq["agent"]))
-            logp, _ = m.heads.log_prob_entropy(logits, mask, torch.from_numpy(seq["action"]))
-        assert np.allclose(logp.numpy()[valid], seq["logp_old"][valid], atol=1e-5)
+            logits, _ = m.run_actors(m.actors, obs, mask, (seq.actor_h, seq.actor_c), torch.from_numpy(seq.agent))
+            logp, _ = m.heads.log_prob_entropy(logits, mask, torch.from_numpy(seq.action))
+        assert np.allclose(logp.numpy()[valid], seq.logp_old[valid], atol=1e-5)
         # every decision has its value target at its own critic step, in one critic track per environment
-        target = seq["critic_valid"]
+        target = seq.critic_valid
         assert target.sum() == len(tr["env"]) and target.shape[1:] == (cfg.seq_len, m.n_agents)
         stepped = target.any(2)
         assert (np.diff(stepped.astype(int), axis=1) <= 0).all()
         assert stepped.sum() == len(tr["critic"]["env"]) <= cfg.rollout_steps * cfg.num_envs
         # replaying the critic tracks from their stored states reproduces the values collected
         with torch.no_grad():
-            values, _ = m.run_critics(table[seq["critic_table_index"]], (seq["critic_h"], seq["critic_c"]))
-        assert np.allclose(values.numpy()[target], seq["critic_value_old"][target], atol=1e-5)
+            values, _ = m.run_critics(table[seq.critic_table_index], (seq.critic_h, seq.critic_c))
+        assert np.allclose(values.numpy()[target], seq.critic_value_old[target], atol=1e-5)
 
 
 def test_a_rule_level_plays_its_rule_in_collection_whatever_its_weights(tmp_path):
@@ -282,11 +284,11 @@ def test_validation_with_every_level_scripted_plays_the_scripted_method(tmp_path
     rule the `scripted` method runs: all three levels replaced give the scripted method's episodes."""
     from firefight.runtime.env import HierarchicalEnv
     from firefight.runtime.runner import run_hierarchy, scripted
-    from firefight.training.train import _validation_episodes
+    from firefight.training.rollout import validation_episodes
     cfg = tiny_config(tmp_path)
     levels, sc = levels_for(cfg), scenario_for(cfg)
     models = build_models(cfg, levels, sc)
-    got = _validation_episodes(models, cfg, levels, sc, (), [10000, 10001], replace_scripted=("cca", "ba", "ua"))
+    got = validation_episodes(models, cfg, levels, sc, (), [10000, 10001], replace_scripted=("cca", "ba", "ua"))
     env = HierarchicalEnv(sc, levels)
     want = [run_hierarchy(env, scripted(env.caps), seed).metrics for seed in (10000, 10001)]
     assert [g["J"] for g in got] == pytest.approx([w["J"] for w in want], rel=1e-9)
@@ -329,6 +331,33 @@ def test_checkpoint_then_resume_gives_the_same_next_update(tmp_path):
     assert len(rows_a) == len(rows_b) == 3
     col = rows_a[0].split(",").index("ua_policy_loss")
     assert rows_a[2].split(",")[col] == rows_b[2].split(",")[col]
+
+
+def test_a_checkpoint_from_before_the_collector_moved_resumes_exactly(tmp_path, monkeypatch):
+    """`Collector` moved from training/train.py to training/rollout.py: a checkpoint written before
+    pickled it as __main__.Collector (train.py run as a script) or firefight.training.train.Collector;
+    resuming one maps the name and continues exactly."""
+    import pickle
+    import sys
+    cfg = tiny_config(tmp_path, total_updates=2, checkpoint_every=1)
+    train(cfg, tmp_path / "straight", quiet=True, export=False)
+    train(cfg, tmp_path / "old", quiet=True, export=False, stop_after=1)
+    path = tmp_path / "old" / "checkpoint.pt"
+    ck = torch.load(path, weights_only=False)
+    collector = pickle.loads(ck["workers"][0]["collector"])
+    with monkeypatch.context() as m:  # pickled as the script's own class, as `python training/train.py` did
+        m.setattr(Collector, "__module__", "__main__")
+        m.setattr(sys.modules["__main__"], "Collector", Collector, raising=False)
+        old = pickle.dumps(collector)
+    assert b"__main__" in old
+    with pytest.raises(AttributeError, match="Collector"):
+        pickle.loads(old)  # a plain unpickler no longer finds it
+    ck["workers"][0]["collector"] = old
+    torch.save(ck, path)
+    train(cfg, tmp_path / "old", resume=True, quiet=True, export=False)
+    a = torch.load(tmp_path / "straight" / "checkpoint.pt", weights_only=False)["models"]["ua"]["actors"]
+    b = torch.load(path, weights_only=False)["models"]["ua"]["actors"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
 
 
 def test_config_errors_name_the_field():

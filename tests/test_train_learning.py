@@ -15,7 +15,9 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from firefight.training.config import load_config  # noqa: E402
-from firefight.training.train import build_models, levels_for, scenario_for, train, validate  # noqa: E402
+from firefight.training.models import build_models, levels_for, scenario_for  # noqa: E402
+from firefight.training.rollout import validate  # noqa: E402
+from firefight.training.train import train  # noqa: E402
 
 
 def test_smoke_trains_and_the_sampled_hierarchy_beats_its_random_masked_policy(tmp_path):

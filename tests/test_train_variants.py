@@ -7,7 +7,8 @@ torch = pytest.importorskip("torch")
 
 from firefight.training.config import from_dict, load_config, to_dict  # noqa: E402
 from firefight.training.export import export_run  # noqa: E402
-from firefight.training.train import build_models, levels_for, scenario_for, train  # noqa: E402
+from firefight.training.models import build_models, levels_for, scenario_for  # noqa: E402
+from firefight.training.train import train  # noqa: E402
 
 torch.set_num_threads(1)
 TINY = {"num_envs": 2, "workers": 1, "rollout_steps": 20, "total_updates": 1, "torch_threads": 1, "seq_len": 5,

@@ -10,7 +10,8 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from test_train import tiny_config  # noqa: E402
-from firefight.training.train import build_models, levels_for, scenario_for, train  # noqa: E402
+from firefight.training.models import build_models, levels_for, scenario_for  # noqa: E402
+from firefight.training.train import train  # noqa: E402
 
 
 def workers_state(run_dir):

@@ -19,21 +19,26 @@ agent at batch 1 with its state carried, over `--check-steps` simulation steps o
 from __future__ import annotations
 
 import argparse
+import csv
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
-
 
 import torch
 
 from firefight.levels.config import load_levels
 from firefight.levels.obs_spec import level_specs, obs_spec, obs_spec_hash
+from firefight.policies import FORMAT, LEVELS, METADATA, ScriptedPolicy
+from firefight.training.config import to_dict
+from firefight.training.models import load_run
 from firefight.training.networks import Actor, export_actor
-from firefight.policies import FORMAT, LEVELS, METADATA
+from firefight.training.rollout import Players, make_venv, play_step
 
 
-def _commit() -> str:
+def git_commit() -> str:
+    """The checkout's commit, "-dirty" when tracked files differ from it."""
     root = Path(__file__).resolve().parents[1]
     try:
         sha = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
@@ -77,7 +82,7 @@ def export_random(out, suite: str = "static", seed: int = 0, per_agent: bool = F
         "network": {"actor": network,
                     "form": "TorchScript StepActor: encoder (dense where small), fused LSTM cells, FC, masked heads"},
         "config": {"kind": "random", "seed": seed, "per_agent": per_agent, "torch": torch.__version__},
-        "commit": _commit(),
+        "commit": git_commit(),
         "validation": None,
     }
     (out / METADATA).write_text(json.dumps(meta, indent=2) + "\n")
@@ -86,20 +91,8 @@ def export_random(out, suite: str = "static", seed: int = 0, per_agent: bool = F
 
 def export_run(run_dir, out, check_steps: int = 1000, tolerance: float = 1e-4) -> dict:
     """Export a training run's actors to a policy folder; returns the metadata."""
-    import csv
-    import math
-
-    from firefight.training.config import load_config, to_dict
-    from firefight.training.train import build_models, levels_for, scenario_for
-
     run_dir, out = Path(run_dir), Path(out)
-    cfg = load_config(run_dir / "config.yaml")
-    levels = levels_for(cfg)
-    scenario = scenario_for(cfg)
-    models = build_models(cfg, levels, scenario)
-    ck = torch.load(run_dir / "checkpoint.pt", weights_only=False)
-    for lv, m in models.items():
-        m.load_state_dict(ck["models"][lv])
+    cfg, levels, scenario, models, ck = load_run(run_dir)
     out.mkdir(parents=True, exist_ok=True)
     specs = level_specs(levels, scenario.name)
     meta_levels, modules = {}, {}
@@ -144,8 +137,8 @@ def export_run(run_dir, out, check_steps: int = 1000, tolerance: float = 1e-4) -
                     "form": "TorchScript StepActor: encoder (dense where small), fused LSTM cells (or MLP), FC, "
                             "masked heads"},
         "config": {"kind": "trained", **to_dict(cfg), "update": ck["update"], "torch": torch.__version__},
-        "commit": (run_dir / "commit.txt").read_text().strip() if (run_dir / "commit.txt").exists() else _commit(),
-        "export_commit": _commit(),
+        "commit": (run_dir / "commit.txt").read_text().strip() if (run_dir / "commit.txt").exists() else git_commit(),
+        "export_commit": git_commit(),
         "validation": validation,
         "export_check": check,
     }
@@ -159,53 +152,37 @@ def check_export(models, modules, cfg, levels, scenario, steps: int) -> dict:
     """Drive the run's suite for `steps` simulation steps (4 environments on validation seeds,
     argmax of the eager actors); at every non-null decision compare each agent's TorchScript
     module (batch 1, its own carried state) with the eager training form (batched, carried state)."""
-    import numpy as np
-
-    from firefight.policies import ScriptedPolicy
-    from firefight.training.train import make_venv, rule_actions
-
     caps = levels.capacities_for(scenario.name)
-    rules = {lv: ScriptedPolicy(lv, caps) for lv in cfg.rule_levels}
-
     n_env = 4
     lo = cfg.validation.seeds[0]
     venv = make_venv(cfg, levels, scenario, n_env, 0)
     venv.reset(list(range(lo, lo + n_env)))
-    eager = {lv: [torch.zeros(n_env, n, *models[lv].actor_state(1)[0].shape[1:]) for _ in range(2)]
-             for lv, n in venv.n_agents.items()}
+    players = Players(models, n_env, venv.n_agents, rules={lv: ScriptedPolicy(lv, caps) for lv in cfg.rule_levels},
+                      greedy=True)
     script = {(lv, b, a): None for lv, n in venv.n_agents.items() for b in range(n_env) for a in range(n)}
     worst, compared = 0.0, {lv: 0 for lv in venv.agent_levels}
+
+    def compare(lv, d):
+        nonlocal worst
+        if d.logits is None:  # a rule level: no network
+            return
+        heads = models[lv].heads
+        with torch.inference_mode():
+            p_eager, _ = heads.view(d.logits, d.mask)
+            for r in range(d.live.size):
+                b, a = int(d.env[r]), int(d.agent[r])
+                module = modules.get((lv, None)) or modules[(lv, a)]
+                state = script[(lv, b, a)] or module.initial_state(1)
+                ls, script[(lv, b, a)] = module(d.obs[r:r + 1], d.mask[r:r + 1], state)
+                p_script, head_mask = heads.view(ls, d.mask[r:r + 1])
+                diff = (p_script.exp() - p_eager[r:r + 1].exp()).abs().masked_fill(~head_mask, 0.0)
+                worst = max(worst, float(diff.max()))
+                compared[lv] += 1
+
     for _ in range(max(1, steps // n_env)):
-        for lv in venv.agent_levels:
-            m, rows = models[lv], venv.observe(lv)
-            actions = np.full((len(rows.env), m.heads.count), -1, np.int64)
-            live = np.flatnonzero(~rows.null)
-            if live.size and lv in rules:
-                actions[live] = rule_actions(rules[lv], m.heads, rows.obs[live], rows.mask[live])
-            elif live.size:
-                et, at = torch.from_numpy(rows.env[live]), torch.from_numpy(rows.agent[live])
-                obs, mask = torch.from_numpy(rows.obs[live]), torch.from_numpy(rows.mask[live])
-                with torch.inference_mode():
-                    h, c = eager[lv][0][et, at], eager[lv][1][et, at]
-                    logits, (h, c) = m.run_actors(m.actors, obs[:, None], mask[:, None], (h, c), at)
-                    eager[lv][0][et, at], eager[lv][1][et, at] = h, c
-                    p_eager, _ = m.heads.view(logits[:, 0], mask)
-                    for r in range(live.size):
-                        b, a = int(et[r]), int(at[r])
-                        module = modules.get((lv, None)) or modules[(lv, a)]
-                        state = script[(lv, b, a)] or module.initial_state(1)
-                        ls, script[(lv, b, a)] = module(obs[r:r + 1], mask[r:r + 1], state)
-                        p_script, head_mask = m.heads.view(ls, mask[r:r + 1])
-                        diff = (p_script.exp() - p_eager[r:r + 1].exp()).abs().masked_fill(~head_mask, 0.0)
-                        worst = max(worst, float(diff.max()))
-                        compared[lv] += 1
-                    act, _ = m.heads.sample(logits[:, 0], mask, greedy=True)
-                actions[live] = act.numpy()
-            venv.act(lv, actions)
-        for end in venv.finished:
-            for lv in venv.agent_levels:
-                eager[lv][0][end.env] = eager[lv][1][end.env] = 0.0
-                for a in range(venv.n_agents[lv]):
+        for end in play_step(venv, players, compare):
+            for lv, n in venv.n_agents.items():
+                for a in range(n):
                     script[(lv, end.env, a)] = None
     return {"sim_steps": max(1, steps // n_env) * n_env, "decisions": compared, "max_prob_diff": worst}
 
