@@ -6,14 +6,9 @@ collection, validation, the export check and the diagnosis all run.
         for end in play_step(venv, players):   # every level decides, the simulator steps
             ...                                 # episodes that ended (their environments reset)
 
-`Collector` is training's rollout (paper §4, Algorithm A1, step 1): the behaviour policies play
-`rollout_steps` steps and every decision is stored as one transition of its agent's track, closed
-at the agent's next decision with the level reward summed over the interval and the elapsed steps
-(discount gamma ** elapsed). Null rows (nothing feasible: a failed UAV under repair, a BA with
-nothing to assign) are no samples and leave the recurrent state as it is. An episode's end closes
-every open transition: terminated -> no bootstrap, time limit -> bootstrapped with the critic's
-value of the final state; the rollout's end is bootstrapped the same way. Recurrent states are
-reset at episode ends and stored at each sequence start.
+`Collector` is training's rollout (step 1 of training/train.py's docstring): the behaviour actors
+play and every decision becomes one transition of its agent's track; `validate` plays the current
+actors on the validation seeds.
 """
 
 from __future__ import annotations
@@ -226,27 +221,25 @@ class Collector:
 
     def _end_episode(self, end, models: dict, tracks: dict, stats: dict) -> None:
         b = end.env
+        for lv, tr in tracks.items():  # every open transition closed: no bootstrap, or the time limit's
+            agents = np.flatnonzero(tr.open[b] >= 0)
+            if agents.size:
+                if end.truncated:
+                    critic_in = torch.from_numpy(end.critic.astype(np.float32))[None].expand(agents.size, -1)
+                    value = self._bootstrap(models[lv], lv, critic_in, np.full(agents.size, b), agents)
+                else:
+                    value = np.zeros(agents.size)
+                tr.transitions.close(tr.open[b, agents], end.reward[lv][agents], end.elapsed[lv][agents], value,
+                                     terminated=end.terminated, continues=False)
+            tr.open[b] = -1
+            tr.since_critic[b] = 0
         stats["episodes"] += 1
         stats["terminated"] += int(end.terminated)
         stats["J"].append(end.metrics["J"])
         for lv in self.venv.agent_levels:
             stats["return"][lv].append(self.episode_return[lv][b])
             self.episode_return[lv][b] = 0.0
-            tr = tracks.get(lv)
-            agents = np.flatnonzero(tr.open[b] >= 0) if tr else np.zeros(0, np.int64)
-            if agents.size:
-                env = np.full(agents.size, b)
-                if end.truncated:
-                    value = self._bootstrap(models[lv], lv, torch.from_numpy(end.critic.astype(np.float32))[None]
-                                            .expand(agents.size, -1), env, agents)
-                else:
-                    value = np.zeros(agents.size)
-                tr.transitions.close(tr.open[b, agents], end.reward[lv][agents], end.elapsed[lv][agents], value,
-                                     terminated=end.terminated, continues=False)
-            if tr:
-                tr.open[b] = -1
-                tr.since_critic[b] = 0
-            self.critic_h[lv][b] = self.critic_c[lv][b] = 0.0  # the actors' states: reset by play_step
+            self.critic_h[lv][b] = self.critic_c[lv][b] = 0.0  # (the actors' states are play_step's to reset)
 
 
 class _LevelTracks:
