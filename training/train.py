@@ -333,11 +333,20 @@ def weights_digest(models: dict) -> str:
     return h.hexdigest()
 
 
-def save_checkpoint(path: Path, update: int, models: dict, workers: list) -> None:
-    """The models (the same on every worker) and each worker's collector and generators."""
-    tmp = path.with_suffix(".tmp")
-    torch.save({"update": update, "models": {lv: m.state_dict() for lv, m in models.items()}, "workers": workers}, tmp)
-    tmp.replace(path)
+def save_checkpoint(path: Path, update: int, models: dict, collector: Collector, generator: torch.Generator,
+                    team: Team) -> None:
+    """The models (the same on every worker) and each worker's collector and generators, written by
+    worker 0."""
+    workers = team.gather({"collector": pickle.dumps(collector), "generator": generator.get_state(),
+                           "torch_rng": torch.get_rng_state(),
+                           "weights": weights_digest(models) if team.size > 1 else None})
+    if len({w["weights"] for w in workers}) > 1:  # the averaging keeps them equal; never trust it silently
+        raise RuntimeError(f"update {update}: the workers' weights differ")
+    if team.lead:
+        tmp = path.with_suffix(".tmp")
+        torch.save({"update": update, "models": {lv: m.state_dict() for lv, m in models.items()}, "workers": workers},
+                   tmp)
+        tmp.replace(path)
 
 
 class _CollectorUnpickler(pickle.Unpickler):
@@ -354,7 +363,7 @@ def load_collector(data: bytes) -> Collector:
     return _CollectorUnpickler(io.BytesIO(data)).load()
 
 
-def resume_checkpoint(path: Path, cfg: TrainConfig, models: dict, generator: torch.Generator,
+def load_checkpoint(path: Path, cfg: TrainConfig, models: dict, generator: torch.Generator,
                       team: Team) -> tuple[int, Collector]:
     """The models, this worker's collector and generators as checkpointed; returns the updates done
     and the collector."""
@@ -399,7 +408,7 @@ def train_worker(team: Team, cfg: TrainConfig, run_dir: Path, resume: bool, quie
     generator = torch.Generator().manual_seed(worker_seed(cfg.seed + 1, team.rank))  # the mini-batch draws
     ckpt_path = run_dir / "checkpoint.pt"
     if resume and ckpt_path.exists():
-        start, collector = resume_checkpoint(ckpt_path, cfg, models, generator, team)
+        start, collector = load_checkpoint(ckpt_path, cfg, models, generator, team)
     else:
         start, collector = 0, Collector(cfg, levels, scenario, models, team)
         if team.lead:
@@ -473,13 +482,7 @@ def train_worker(team: Team, cfg: TrainConfig, run_dir: Path, resume: bool, quie
                   f"train J {row['train_J_mean']:.1f}" + (f"  val J median {last_val['val_J_median']:.1f}" if "val_J_median" in row else ""),
                   flush=True)
         if (update + 1) % cfg.checkpoint_every == 0 or done or interrupted:
-            workers = team.gather({"collector": pickle.dumps(collector), "generator": generator.get_state(),
-                                   "torch_rng": torch.get_rng_state(),
-                                   "weights": weights_digest(models) if team.size > 1 else None})
-            if len({w["weights"] for w in workers}) > 1:  # the averaging keeps them equal; never trust it silently
-                raise RuntimeError(f"update {update + 1}: the workers' weights differ")
-            if team.lead:
-                save_checkpoint(ckpt_path, update + 1, models, workers)
+            save_checkpoint(ckpt_path, update + 1, models, collector, generator, team)
         if done or interrupted:
             break
     if export and team.lead:
