@@ -44,7 +44,6 @@ import hashlib
 import math
 import os
 import pickle
-import socket
 import sys
 import time
 from pathlib import Path
@@ -129,16 +128,22 @@ class Team:
 SOLO = Team()
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _worker(rank: int, size: int, port: int, results, args: tuple) -> None:
-    """One training process: joins the group over loopback, trains, worker 0 reports the result."""
+def _join_group(rank: int, size: int, ports) -> None:
+    """Worker 0 serves the group's rendezvous store on a port the OS picks (bound, not guessed, so
+    nothing else can take it in between) and tells the others through `ports`; all join over loopback."""
     os.environ["GLOO_SOCKET_IFNAME"] = "lo"  # loopback only (the project's network rule)
-    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=size)
+    if rank == 0:
+        store = dist.TCPStore("127.0.0.1", 0, size, is_master=True, wait_for_workers=False)
+        for _ in range(size - 1):
+            ports.put(store.port)
+    else:
+        store = dist.TCPStore("127.0.0.1", ports.get(), size, is_master=False)
+    dist.init_process_group("gloo", store=store, rank=rank, world_size=size)
+
+
+def _worker(rank: int, size: int, ports, results, args: tuple) -> None:
+    """One training process: joins the group over loopback, trains, worker 0 reports the result."""
+    _join_group(rank, size, ports)
     try:
         result = _train(Team(rank, size), *args)
         if rank == 0:
@@ -156,8 +161,8 @@ def _train_workers(cfg, *args) -> dict:
     end; one failing stops the others (they would wait for it for ever)."""
     ctx = torch.multiprocessing.get_context("spawn")
     results = ctx.SimpleQueue()
-    port = _free_port()
-    procs = [ctx.Process(target=_worker, args=(rank, cfg.workers, port, results, (cfg, *args)), daemon=True)
+    ports = ctx.SimpleQueue()
+    procs = [ctx.Process(target=_worker, args=(rank, cfg.workers, ports, results, (cfg, *args)), daemon=True)
              for rank in range(cfg.workers)]  # daemons: they end with this process
     for proc in procs:
         proc.start()
