@@ -10,16 +10,19 @@ import time
 import zlib
 from pathlib import Path
 
-from firefight_ros.graph import Graph, GraphConfig
+from firefight_ros.graph import Graph, GraphConfig, lease_domain_id
 
 REPO = Path(__file__).resolve().parents[1]
 # Long enough that a loaded CI machine never trips it in an equivalence run (a tick takes ~10-50 ms)
 EQUIVALENCE_TIMEOUT_S = 60.0
 
 
-def domain_for(nodeid: str) -> int:
-    """1..100, different per test and per pytest process, so parallel runs do not cross-talk."""
-    return 1 + (zlib.crc32(nodeid.encode()) + os.getpid()) % 100
+def lease_domain_for(nodeid: str):
+    """A domain of 1..100 that no other test or process on this machine holds while the returned
+    file is open (firefight_ros/graph.py::lease_domain_id: an flock, so two concurrent pytest
+    processes cannot pick the same one); the search starts from a hash of the test and the pid.
+    (id, lease); tests take it from the `domain_id` fixture (tests/conftest.py), held for the test."""
+    return lease_domain_id(1 + (zlib.crc32(nodeid.encode()) + os.getpid()) % 100)
 
 
 def env_for(domain_id: int) -> dict:

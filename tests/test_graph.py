@@ -15,15 +15,10 @@ pytest.importorskip("torch")
 from firefight.evaluation.methods import make_method  # noqa: E402
 from firefight.cli import main as firefight  # noqa: E402
 from firefight_ros.graph import GraphConfig  # noqa: E402
-from rosgraph import EQUIVALENCE_TIMEOUT_S, domain_for, run_graph, start_stock_subscriber  # noqa: E402
+from rosgraph import EQUIVALENCE_TIMEOUT_S, run_graph, start_stock_subscriber, wait_for  # noqa: E402
 from sim_node.tracediff import first_divergence  # noqa: E402
 from simkit import scenario as user_scenario  # noqa: E402
 from firefight.training.export import export_random  # noqa: E402
-
-
-@pytest.fixture
-def domain_id(request):
-    return domain_for(request.node.nodeid)
 
 
 @pytest.fixture(scope="module")
@@ -84,14 +79,24 @@ def test_watching_a_running_graph(tmp_path, domain_id, capsys):
 
     def watch(graph):  # the episode is over; the agents still run, their last messages latched
         assert firefight(["echo", "/firefight/cca/assignment", "--once", "--domain-id", str(domain_id),
-                          "--timeout", "20"]) == 0
+                          "--timeout", "120"]) == 0
         watched["echo"] = capsys.readouterr().out
         assert firefight(["echo", "/firefight/uav_3/task", "--once", "--field", "uav,hotspot",
-                          "--domain-id", str(domain_id), "--timeout", "20"]) == 0
+                          "--domain-id", str(domain_id), "--timeout", "120"]) == 0
         watched["field"] = capsys.readouterr().out
-        # discovery of 15 processes' endpoints takes longer than the default 3 s on a loaded machine
-        assert firefight(["topics", "--domain-id", str(domain_id), "--json", "--wait", "10"]) == 0
-        watched["topics"] = json.loads(capsys.readouterr().out)
+        # `firefight topics` lists what its own participant has discovered within --wait; 15 processes'
+        # endpoints can take longer than any fixed window on a loaded machine, so ask again, with a
+        # window twice as long each time, until every endpoint asserted below is in (or it times out)
+        window = [1.5]
+
+        def discovered():
+            assert firefight(["topics", "--domain-id", str(domain_id), "--json", "--wait", str(window[0])]) == 0
+            window[0] *= 2
+            rows = {r["topic"]: r for r in json.loads(capsys.readouterr().out)}
+            need = {("/firefight/uav_3/task", "publishers"): 1, ("/firefight/uav_3/task", "subscribers"): 2,
+                    ("/firefight/ba_2/summary", "subscribers"): 1}
+            return all(len(rows.get(t, {}).get(k, ())) >= n for (t, k), n in need.items()) and list(rows.values())
+        watched["topics"] = wait_for(discovered, 300, "firefight topics to list every endpoint")
 
     try:
         result, _ = run_graph(GraphConfig(scenario_file=str(short_static(tmp_path)), seed=1, domain_id=domain_id,
@@ -124,13 +129,15 @@ def test_watching_a_running_graph(tmp_path, domain_id, capsys):
 
 def test_real_time_mode_steps_on_the_wall_clock(tmp_path, domain_id):
     """Real time x 50: one 10 s step every 0.2 s of wall time, with whatever commands are in by
-    then (a late one is a miss, counted; no lockstep timeouts in this mode)."""
+    then (a late one is a miss, counted; no lockstep timeouts in this mode). The episode never runs
+    faster than the factor (a lower bound no load can break); how little slower it runs is a
+    timing, measured by `bench/bench_time_bounds.py --only realtime` (its upper bound)."""
     scenario_file = short_static(tmp_path, minutes=3)
     result, _ = run_graph(GraphConfig(scenario_file=str(scenario_file), seed=2, composed=True, mode="realtime",
                                       realtime_factor=50.0, domain_id=domain_id))
     g, m = result["graph"], result["metrics"]
     assert g["mode"] == "realtime" and m["steps"] == 18 and g["lockstep_timeouts"] == 0
-    assert 17 * 0.2 * 0.95 <= g["episode_wall_s"] <= 18 * 0.2 + 5.0
+    assert 17 * 0.2 * 0.95 <= g["episode_wall_s"]
     late_steps = 18 - g["ticks"]  # steps that went ahead without every command: each a miss per late UAV
     assert late_steps <= g["missed_commands"] <= 10 * late_steps
     if g["missed_commands"] == 0:  # every command in time: the lockstep episode

@@ -14,7 +14,7 @@ pytest.importorskip("rclpy")
 from firefight.evaluation.methods import make_method  # noqa: E402
 from firefight.cli import main as firefight  # noqa: E402
 from firefight_ros.graph import GraphConfig  # noqa: E402
-from rosgraph import EQUIVALENCE_TIMEOUT_S, SpunNode, domain_for, run_graph  # noqa: E402
+from rosgraph import EQUIVALENCE_TIMEOUT_S, SpunNode, Watcher, run_graph, wait_for  # noqa: E402
 from sim_node.injections import load_injections  # noqa: E402
 from sim_node.scenario import load_scenario  # noqa: E402
 from sim_node.tracediff import first_divergence  # noqa: E402
@@ -22,11 +22,6 @@ from simkit import scenario as user_scenario  # noqa: E402
 
 FIRE = {"fire": {"x_km": 40.0, "y_km": 62.0, "intensity": 3500.0, "priority": 9, "at_step": 31}}
 FAILURE = {"failure": {"uav": 0, "repair_steps": 12, "at_step": 20}}
-
-
-@pytest.fixture
-def domain_id(request):
-    return domain_for(request.node.nodeid)
 
 
 def test_the_graph_applies_an_injections_file_as_firefight_sim_inject(tmp_path, domain_id):
@@ -61,7 +56,7 @@ class Client(SpunNode):
         self.clients = {k: self.node.create_client(SetParameters, name) for k, name in SERVICES.items()}
         self._spin_start()
 
-    def call(self, kind, fields=None, request=None, timeout_s=60.0):
+    def call(self, kind, fields=None, request=None, timeout_s=300.0):  # a guard: replies come in ms
         from firefight_ros.services import answer, make_request
         client = self.clients[kind]
         assert client.wait_for_service(timeout_sec=timeout_s), f"no {kind} service"
@@ -86,7 +81,7 @@ def test_services_inject_during_the_run_and_the_replay_is_the_same_episode(tmp_p
 
     def requests():
         replies["fire_cli"] = firefight(["inject", "fire", "--x-km", "40", "--y-km", "62", "--intensity", "3500",
-                                         "--priority", "9", "--domain-id", str(domain_id), "--timeout", "60"])
+                                         "--priority", "9", "--domain-id", str(domain_id), "--timeout", "300"])
         replies["failure"] = client.call("failure", {"uav": 0, "repair_steps": 12})
         replies["bad_uav"] = client.call("failure", {"uav": 12})
         replies["unknown_field"] = client.call("fire", {"x_km": 1.0, "y_km": 1.0, "intensity": 3500.0, "size": 3})
@@ -110,7 +105,7 @@ def test_services_inject_during_the_run_and_the_replay_is_the_same_episode(tmp_p
     try:
         worker.start()  # the services exist from the sim node's construction on, before the episode starts
         result, _ = run_graph(cfg)
-        worker.join(60)
+        worker.join(300)
     finally:
         client.close()
     out = capsys.readouterr().out
@@ -147,22 +142,20 @@ def test_services_inject_during_the_run_and_the_replay_is_the_same_episode(tmp_p
 def test_reset_service_restarts_the_graph_on_another_seed(tmp_path, domain_id):
     """A reset to seed 3 while the graph runs seed 35: the graph's episode is then seed 3's, as the
     in-process runner plays it (every agent resets on the new layout)."""
-    import time
     # seed 35 runs to the step limit (720 steps): time for the test's client, whose discovery can lag
     # the graph's by seconds on a loaded machine, to find the service while the episode runs (a
     # 6-minute limit on seed 0 was over before it did in a CI run)
     user_scenario(tmp_path, time={"step_limit_min": 120})
     scenario_file = tmp_path / "scenario.yaml"
     client = Client(domain_id)
+    watch = Watcher(domain_id)  # /clock: the episode has started once it ticks
     replies = []
 
-    def requests():
-        end = time.monotonic() + 120
-        while time.monotonic() < end:
+    def requests():  # a reset before the start is refused; one after it, accepted: no timing between
+        replies.append(client.call("reset", {"seed": 3}))
+        if not replies[-1][0]:
+            wait_for(lambda: watch.step >= 0, 300, "the episode to start (/clock)")
             replies.append(client.call("reset", {"seed": 3}))
-            if replies[-1][0]:
-                return
-            time.sleep(0.05)  # refused before the start: try again
 
     worker = threading.Thread(target=requests)
     cfg = GraphConfig(scenario_file=str(scenario_file), seed=35, composed=True, domain_id=domain_id,
@@ -170,8 +163,9 @@ def test_reset_service_restarts_the_graph_on_another_seed(tmp_path, domain_id):
     try:
         worker.start()
         result, _ = run_graph(cfg)
-        worker.join(60)
+        worker.join(300)
     finally:
+        watch.close()
         client.close()
     assert replies[-1] == (True, "reset: episode test/3 started"), replies[-3:]
     assert all(r == (False, "reset: the episode has not started yet; it starts once every node has matched")

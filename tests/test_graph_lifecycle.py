@@ -11,7 +11,6 @@ import re
 import signal
 import subprocess
 import sys
-import time
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -22,17 +21,12 @@ pytest.importorskip("torch")
 from firefight.cli import main as firefight  # noqa: E402
 from firefight_msgs_json import VERSION  # noqa: E402
 from firefight_ros.graph import Graph, GraphConfig  # noqa: E402
-from rosgraph import (EQUIVALENCE_TIMEOUT_S, REPO, Watcher, domain_for, env_for, processes_with,  # noqa: E402
+from rosgraph import (EQUIVALENCE_TIMEOUT_S, REPO, Watcher, env_for, processes_with,  # noqa: E402
                       run_graph, wait_for)
 from sim_node import core as C  # noqa: E402
 from sim_node.scenario import load_scenario  # noqa: E402
 from simkit import scenario as user_scenario  # noqa: E402
 from firefight.training.export import export_random  # noqa: E402
-
-
-@pytest.fixture
-def domain_id(request):
-    return domain_for(request.node.nodeid)
 
 
 def _trace(path):
@@ -72,8 +66,11 @@ def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_pa
     # episode outlasts both restarts, however slowly a loaded machine starts the nodes again (on seed
     # 0 it ended 168 steps in, once, before the restarted base had published)
     user_scenario(tmp_path, time={"step_limit_min": 60})
+    # the simulator must time out on the killed UAV, so the lockstep timeout stays finite; 10 s (the
+    # live nodes answer in ~10-50 ms a step, well under a second loaded) so that a live node is never
+    # taken for a dead one, which the no-timeout assertions below would count; it was 3 s
     cfg = GraphConfig(scenario_file=str(tmp_path / "scenario.yaml"), seed=35, domain_id=domain_id,
-                      lockstep_timeout_s=3.0, trace_file=str(trace), run_dir=str(tmp_path / "run"))
+                      lockstep_timeout_s=10.0, trace_file=str(trace), run_dir=str(tmp_path / "run"))
     graph = Graph(cfg)
     watch = Watcher(domain_id, [f"/firefight/uav_{i}/status" for i in range(10)])
     graph.start()
@@ -93,21 +90,21 @@ def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_pa
         def down_until(name, noticed, what):  # kill; start again once the graph has noticed
             graph.kill(name)
             killed = watch.step
-            wait_for(noticed, 60, f"{what} while {name} is down")
+            wait_for(noticed, 300, f"{what} while {name} is down")
             graph.spawn(name)
             return killed
 
         # which UAVs hold tasks when depends on the episode; take the first one tasked from step 15
-        uav, = wait_for(lambda: watch.step >= 15 and [i for i in others if tasked(i)][:1], 120,
+        uav, = wait_for(lambda: watch.step >= 15 and [i for i in others if tasked(i)][:1], 300,
                         "a UAV not of base 1 holding a task")
         before = timeouts_on([uav])
         # watch.step > killed is not enough: the node's command for the current step may be in already
         killed_uav = down_until(f"uav_{uav}", lambda: timeouts_on([uav]) > before, "a lockstep timeout")
-        wait_for(lambda: watch.step >= killed_uav + 25 and tasked(*base_uavs), 120, "a task at base 1")
+        wait_for(lambda: watch.step >= killed_uav + 25 and tasked(*base_uavs), 300, "a task at base 1")
         # its UAVs and the CCA wait for its messages until its writers' liveliness lapses
         killed_base = down_until(f"ba_{base}", lambda: lost(f"ba_{base}", ["cca"] + [f"uav_{i}" for i in base_uavs]),
                                  "its peers losing it")
-        result = graph.wait(300)
+        result = graph.wait(600)
     finally:
         watch.close()
         graph.stop()
@@ -238,18 +235,26 @@ def test_bad_messages_never_crash_a_running_node_nor_change_its_state(tmp_path, 
                                                 "drops_at_tasking": 0})],
         "/firefight/world_state": ['{"schema": "firefight/world_state", "uav_x": [NaN]}'],
     }
+    # what the nodes log on hearing the first payload of each topic that has a second
+    first_heard = ("uav_3: dropped a message: firefight/ba_task: not valid JSON",
+                   "ba_1: dropped firefight/cca_assignment from cca (boot_id 1, seq 1) is from an earlier boot",
+                   "sim: dropped a command: firefight/uav_command: not valid JSON")
     graph.start()
     try:
-        wait_for(lambda: watch.step >= 5, 120, "the episode under way")
-        assert watch.step < 600
-        wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs.values()), 30, "the intruder matched")
+        wait_for(lambda: watch.step >= 5, 300, "the episode under way")
+        wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs.values()), 300, "the intruder matched")
+        assert watch.step < 600, watch.step  # more than half the episode left: the bad messages land mid-episode
         # a topic keeps one message (depth 1): two written back to back can reach the reader as
-        # the second alone, so each topic's second payload goes out a moment after its first
-        for round_ in range(max(len(p) for p in bad.values())):
-            for topic, payloads in bad.items():
-                if round_ < len(payloads):
-                    pubs[topic].publish(String(data=payloads[round_]))
-            time.sleep(0.5)
+        # the second alone, so each topic's second payload goes out once its first has been heard
+        # (its drop logged)
+        for topic, payloads in bad.items():
+            pubs[topic].publish(String(data=payloads[0]))
+        log_file = graph.run_dir / "logs" / "container.log"
+        wait_for(lambda: all(line in log_file.read_text(errors="replace") for line in first_heard), 120,
+                 "the first payloads' drops logged")
+        for topic, payloads in bad.items():
+            for data in payloads[1:]:
+                pubs[topic].publish(String(data=data))
         result = graph.wait(300)
     finally:
         watch.close()
@@ -277,8 +282,10 @@ def _launch(domain_id, run_dir, *args):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-@pytest.mark.parametrize("how", ["ctrl-c", "launcher killed"])
-def test_stopping_the_launcher_leaves_no_process(how, tmp_path, domain_id):
+@pytest.mark.parametrize("how, when", [("ctrl-c", "mid-episode"), ("launcher killed", "mid-start-up")])
+def test_stopping_the_launcher_leaves_no_process(how, when, tmp_path, domain_id):
+    """Stopped mid-start-up (as soon as its 15 processes exist) or mid-episode (once the simulator
+    logs that every node matched): no node is left either way."""
     run_dir = tmp_path / "run"
     launch = _launch(domain_id, run_dir)
     pids = wait_for(lambda: (p := processes_with(str(run_dir / "params.yaml"))) and len(p) == 15 and p, 120,
@@ -286,7 +293,10 @@ def test_stopping_the_launcher_leaves_no_process(how, tmp_path, domain_id):
     for pid in pids:  # every node on the run's domain, discovering on this machine only
         env = dict(kv.split("=", 1) for kv in open(f"/proc/{pid}/environ").read().split("\0") if "=" in kv)
         assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["ROS_DOMAIN_ID"] == str(domain_id)
-    time.sleep(2.0)  # mid-start-up or mid-episode: either must stop cleanly
+    if when == "mid-episode":  # else at once: mid-start-up, the nodes not yet matched
+        sim_log = run_dir / "logs" / "sim.log"
+        wait_for(lambda: sim_log.exists() and "every node matched" in sim_log.read_text(errors="replace"), 300,
+                 "the episode to start")
     launch.send_signal(signal.SIGINT if how == "ctrl-c" else signal.SIGKILL)
     out, err = launch.communicate(timeout=60)
     if how == "ctrl-c":

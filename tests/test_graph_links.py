@@ -7,7 +7,6 @@ node: the real transport. A watcher also sees the simulator's RViz markers, and 
 to a UAV, a base and the CCA node once the episode is over are logged and dropped, the nodes alive."""
 
 import json
-import time
 
 import pytest
 import yaml
@@ -17,7 +16,7 @@ pytest.importorskip("rclpy")
 from firefight.evaluation.methods import make_method  # noqa: E402
 from firefight_ros.graph import GraphConfig  # noqa: E402
 from firefight_msgs_json import VERSION  # noqa: E402
-from rosgraph import EQUIVALENCE_TIMEOUT_S, SpunNode, domain_for, run_graph, wait_for  # noqa: E402
+from rosgraph import EQUIVALENCE_TIMEOUT_S, SpunNode, run_graph, wait_for  # noqa: E402
 from sim_node.injections import load_injections, uav_base  # noqa: E402
 from sim_node.scenario import load_scenario  # noqa: E402
 from sim_node.tracediff import first_divergence  # noqa: E402
@@ -57,7 +56,7 @@ class Monitor(SpunNode):
         from firefight_msgs_json.topics import TASK_QOS
         from firefight_ros.qos import profile
         pub = self.node.create_publisher(String, topic, profile(TASK_QOS))
-        wait_for(lambda: pub.get_subscription_count() > 0, 30, f"the node on {topic} matched")
+        wait_for(lambda: pub.get_subscription_count() > 0, 120, f"the node on {topic} matched")
         pub.publish(String(data=data))
 
     def on_diagnostics(self, msg):
@@ -65,7 +64,7 @@ class Monitor(SpunNode):
             self.status[s.hardware_id] = (s.level, s.message, {kv.key: kv.value for kv in s.values})
 
 
-def test_a_cut_graph_is_the_cut_bus_step_for_step(tmp_path):
+def test_a_cut_graph_is_the_cut_bus_step_for_step(tmp_path, domain_id):
     """Static seed 0 for 8 min (48 steps): CCA - BA 1 cut at step 10 and BA 0 - UAV 1 at 12, both
     restored by step 34, so new commands flow again before the end. A short fuel range with the
     low-fuel threshold at 75 % makes UAVs cross it within the episode: low-fuel events (once per
@@ -83,7 +82,7 @@ def test_a_cut_graph_is_the_cut_bus_step_for_step(tmp_path):
     counts = expected["link_fallbacks"]
     assert expected["events_by_cause"]["low_fuel"] > 0
     assert counts["ba_kept_assignment"] > 0 and counts["cca_kept_summary"] > 0 and counts["uav_kept_task"] > 0
-    cfg = GraphConfig(scenario_file=str(tmp_path / "scenario.yaml"), seed=0, domain_id=domain_for("links"),
+    cfg = GraphConfig(scenario_file=str(tmp_path / "scenario.yaml"), seed=0, domain_id=domain_id,
                       lockstep_timeout_s=EQUIVALENCE_TIMEOUT_S, trace_file=str(tmp_path / "graph.jsonl"),
                       inject_file=str(inject), run_dir=str(tmp_path / "run"))
     monitor = Monitor(cfg.domain_id)
@@ -91,17 +90,16 @@ def test_a_cut_graph_is_the_cut_bus_step_for_step(tmp_path):
 
     def until_every_agent_reported(graph):  # the episode is over; the agents still report once a second
         last = str(json.loads(graph.result_file.read_text())["metrics"]["steps"])
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
+
+        def every_agent_at_the_last_step():
             final.update(monitor.status)
-            if all(final.get(n, (0, "", {"step": "-1"}))[2]["step"] == last for n in graph.names[1:]):
-                break
-            time.sleep(0.2)
+            return all(final.get(n, (0, "", {"step": "-1"}))[2]["step"] == last for n in graph.names[1:])
+        wait_for(every_agent_at_the_last_step, 300, "every agent's /diagnostics at the episode's last step")
         # bad input to three kinds of node, each in its own process: logged, dropped, no crash
         for topic, data in BAD.items():
             monitor.send(topic, data)
         wait_for(lambda: all(int(monitor.status[n][2]["messages_malformed"]) >= 1 for n in ("uav_2", "ba_0", "cca")),
-                 30, "the bad messages reported on /diagnostics")
+                 120, "the bad messages reported on /diagnostics")
         bad_seen.update({n: graph.log_tail(n, 100_000) for n in ("uav_2", "ba_0", "cca")})
         bad_seen["alive"] = graph.alive()
 

@@ -6,9 +6,8 @@ trained UAs by random masked play must make it worse.
 
 The run is seeded (docs/training.md gives its curve: 13.9 at update 10, 12.6 at 20, against
 ~100 for random masked). It is the one slow test of the trainer (~1.5 min on
-an idle machine, up to ~3 under load): learning cannot be shown in less here."""
-
-import time
+an idle machine, up to ~3 under load): learning cannot be shown in less here. Marked slow
+(tests/conftest.py); its wall time is measured by `bench/bench_time_bounds.py --only learning`."""
 
 import pytest
 
@@ -22,9 +21,7 @@ def test_smoke_trains_and_the_sampled_hierarchy_beats_its_random_masked_policy(t
     torch.set_num_threads(1)
     cfg = load_config("training/configs/smoke.yaml", torch_threads=1)
     assert cfg.validation.seeds == (10000, 10007) and not cfg.validation.greedy and cfg.seed == 0
-    t0 = time.perf_counter()
     result = train(cfg, tmp_path / "run", quiet=True, stop_after=20)
-    assert time.perf_counter() - t0 < 360
     assert (tmp_path / "run" / "policy" / "policy.json").is_file()
     assert result["last"]["update"] == 20
     trained = result["validation"]["val_J_median"]

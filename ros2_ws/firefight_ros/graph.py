@@ -70,6 +70,28 @@ def method_label(policy: str, sample: bool) -> str:
     return "hmappo_sample" if sample else "hmappo"
 
 
+DOMAIN_LOCKS = Path(tempfile.gettempdir()) / "firefight-ros-domains"
+
+
+def lease_domain_id(preferred: int):
+    """The first ROS domain of 1..100 from `preferred` on that no other process on this machine has
+    leased: an exclusive flock on <tmp>/firefight-ros-domains/<id>.lock, held while the returned
+    file stays open (the kernel drops it when the holder exits, however it exits). Two runs, two
+    test processes or two tests of one process, never get the same domain. (id, open file)."""
+    import fcntl
+    DOMAIN_LOCKS.mkdir(mode=0o1777, parents=True, exist_ok=True)
+    for k in range(100):
+        domain = 1 + (preferred - 1 + k) % 100
+        lock = open(DOMAIN_LOCKS / f"{domain}.lock", "a")
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            lock.close()
+            continue
+        return domain, lock
+    raise GraphError(f"every ROS domain 1..100 is leased by another firefight run on this machine ({DOMAIN_LOCKS})")
+
+
 def pick_domain_id() -> int:
     """A domain of its own: 1..100 (Fast DDS's ports for ids above 101 reach the ephemeral range)."""
     env = os.environ.get("ROS_DOMAIN_ID")
@@ -82,7 +104,11 @@ class Graph:
             raise GraphError(f"discovery range {cfg.discovery_range!r}: expected one of {', '.join(DISCOVERY_RANGES)}")
         self.cfg = cfg
         self.scenario = load_scenario(path=cfg.scenario_file) if cfg.scenario_file else load_scenario(cfg.suite)
-        self.domain_id = cfg.domain_id if cfg.domain_id is not None else pick_domain_id()
+        self.domain_lease = None  # held while the graph runs, when the domain is one of its own
+        if cfg.domain_id is not None or os.environ.get("ROS_DOMAIN_ID"):
+            self.domain_id = cfg.domain_id if cfg.domain_id is not None else pick_domain_id()
+        else:  # the process id's domain, or the next one no other run on this machine holds
+            self.domain_id, self.domain_lease = lease_domain_id(pick_domain_id())
         if not 0 <= self.domain_id <= 232:
             raise GraphError(f"ROS_DOMAIN_ID {self.domain_id}: expected 0..232")
         self.temporary = cfg.run_dir is None
@@ -288,6 +314,9 @@ class Graph:
                     pass
         for log in self.logs.values():
             log.close()
+        if self.domain_lease is not None:
+            self.domain_lease.close()
+            self.domain_lease = None
 
     def cleanup(self) -> None:
         """Remove a temporary run folder."""
