@@ -1,6 +1,10 @@
 # firefight: build and run targets.
 #   make demo   - install into .venv (once) and run the static demo on the ROS 2 node graph, writing out/
-#   make test   - install into .venv (once) and run the test suite
+#   make test   - install into .venv (once) and run the whole test suite (CI: .ci/run)
+#   make test-fast - the development loop: every test not marked `ros` or `slow` (under 2 min)
+#   make test-ros  - only the ROS 2 node-graph tests (tests/test_graph*.py)
+#   make test-slow - only the tests `make test-fast` leaves out
+#   (tiers and change detectors: tests/README.md)
 #   make bench  - run the simulator benchmark
 #   make clean  - remove .venv, out/ and the numba cache
 
@@ -11,7 +15,7 @@ VENV := .venv
 NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 export NUMBA_CACHE_DIR
 
-.PHONY: demo test bench clean
+.PHONY: demo test test-fast test-ros test-slow bench clean
 
 # Re-install whenever the dependencies change; every version is pinned in constraints.txt.
 $(VENV)/.installed: pyproject.toml constraints.txt
@@ -29,6 +33,15 @@ demo: $(VENV)/.installed
 
 test: $(VENV)/.installed
 	$(VENV)/bin/python -m pytest
+
+test-fast: $(VENV)/.installed
+	$(VENV)/bin/python -m pytest -m "not ros and not slow"
+
+test-ros: $(VENV)/.installed
+	$(VENV)/bin/python -m pytest -m ros
+
+test-slow: $(VENV)/.installed
+	$(VENV)/bin/python -m pytest -m "ros or slow"
 
 bench: $(VENV)/.installed
 	$(VENV)/bin/python bench/bench_sim.py

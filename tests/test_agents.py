@@ -32,6 +32,7 @@ from uav_node.agent import UavAgent
 REFERENCE = Path(__file__).parent / "data" / "hierarchy_sha256.json"
 
 
+@pytest.mark.change_detector  # tests/README.md: the rewrite protocol
 @pytest.mark.parametrize("suite", SUITES)
 def test_episodes_equal_the_regression_reference(suite):
     """Seeds 0-1 here; `python bench/hierarchy_hashes.py --check` runs seeds 0-19 of every suite."""

@@ -311,6 +311,7 @@ def test_a_drop_on_a_hotspot_already_put_out_this_step_earns_nothing(tmp_path):
     assert rewards["uav_1"] == pytest.approx(airborne)
 
 
+@pytest.mark.change_detector  # tests/README.md: the rewrite protocol
 def test_the_batched_path_plays_each_environment_as_the_pettingzoo_view():
     """FlatVecEnv (the trainer's) with two environments equals two FlatUavEnv episodes on the same
     seeds and the same masked random actions: observations, masks and rewards at every step."""

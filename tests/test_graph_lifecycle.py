@@ -352,8 +352,11 @@ def test_no_ros_outside_the_node_files():
             offenders.append(str(rel))
     assert offenders == []
     ros_import = re.compile(r"^\s*(import|from)\s+(rclpy|std_msgs|rosgraph_msgs|rcl_interfaces)\b", re.M)
-    for folder in ("sim_node", "hierarchy", "command_center_node", "base_node", "uav_node", "firefight_msgs_json",
-                   "training", "evaluation", "baselines"):
+    # the layout since firefight.levels / firefight.runtime (hierarchy/ split), evaluation and baselines
+    # under firefight/: a folder that is gone is an error here, not a check skipped
+    for folder in ("sim_node", "firefight", "firefight/levels", "firefight/runtime", "command_center_node",
+                   "base_node", "uav_node", "firefight_msgs_json", "training", "firefight/evaluation",
+                   "firefight/baselines"):
         for f in os.listdir(REPO / folder):
             if f.endswith(".py") and f != "node.py":
                 assert not ros_import.search((REPO / folder / f).read_text()), f"{folder}/{f}"

@@ -62,6 +62,7 @@ def _side_by_side(suite, make, seeds, steps):
     return compared
 
 
+@pytest.mark.change_detector  # tests/README.md: the rewrite protocol
 @pytest.mark.parametrize("suite, make, steps", [
     ("static", scripted, 200), ("static", random_masked, 150), ("dynamic-high", random_masked, 150),
     ("dynamic-medium", scripted, 150), ("scale-large", scripted, 40),
