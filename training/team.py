@@ -8,7 +8,6 @@ synchronous data parallelism, as DD-PPO, over torch.distributed's gloo on loopba
 from __future__ import annotations
 
 import os
-import socket
 import time
 
 import numpy as np
@@ -90,8 +89,8 @@ def run_team(size: int, train_one, args: tuple):
     worker 0's result."""
     ctx = torch.multiprocessing.get_context("spawn")
     results = ctx.SimpleQueue()
-    port = _free_port()
-    procs = [ctx.Process(target=_worker, args=(rank, size, port, results, train_one, args), daemon=True)
+    ports = ctx.SimpleQueue()
+    procs = [ctx.Process(target=_worker, args=(rank, size, ports, results, train_one, args), daemon=True)
              for rank in range(size)]  # daemons: they end with this process
     for proc in procs:
         proc.start()
@@ -110,16 +109,22 @@ def run_team(size: int, train_one, args: tuple):
     return result if result is not None else results.get()
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _worker(rank: int, size: int, port: int, results, train_one, args: tuple) -> None:
-    """One training process: joins the group over loopback, trains, worker 0 reports the result."""
+def _join_group(rank: int, size: int, ports) -> None:
+    """Worker 0 serves the group's rendezvous store on a port the OS picks (bound, not guessed, so
+    nothing else can take it in between) and tells the others through `ports`; all join over loopback."""
     os.environ["GLOO_SOCKET_IFNAME"] = "lo"  # loopback only (the project's network rule)
-    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=size)
+    if rank == 0:
+        store = dist.TCPStore("127.0.0.1", 0, size, is_master=True, wait_for_workers=False)
+        for _ in range(size - 1):
+            ports.put(store.port)
+    else:
+        store = dist.TCPStore("127.0.0.1", ports.get(), size, is_master=False)
+    dist.init_process_group("gloo", store=store, rank=rank, world_size=size)
+
+
+def _worker(rank: int, size: int, ports, results, train_one, args: tuple) -> None:
+    """One training process: joins the group over loopback, trains, worker 0 reports the result."""
+    _join_group(rank, size, ports)
     try:
         result = train_one(Team(rank, size), *args)
         if rank == 0:
