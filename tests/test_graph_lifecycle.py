@@ -51,7 +51,7 @@ def _task_over(world, task, base, assignment, i_safe):
             or world["uav_failed"][i] or (assignment.get(k) != base and not on_its_way))
 
 
-def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_path, domain_id):
+def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_path, domain_id, monkeypatch):
     """A tasked UAV's node (one not of base 1), then base 1's, are killed (SIGKILL) while they hold
     tasks, and started again: the UAV once the simulator has timed out on it, the base once its
     UAVs and the CCA have lost it (QoS liveliness) and stopped waiting for it. From the step after
@@ -66,6 +66,10 @@ def test_killed_nodes_rejoin_from_the_latched_topics_and_keep_their_tasks(tmp_pa
     # episode outlasts both restarts, however slowly a loaded machine starts the nodes again (on seed
     # 0 it ended 168 steps in, once, before the restarted base had published)
     user_scenario(tmp_path, time={"step_limit_min": 60})
+    # UDP only: a node SIGKILLed in the middle of a shared-memory publish can leave Fast DDS's
+    # interprocess port mutex held, and the simulator then blocks in its next publish (seen once in
+    # 5 loaded runs: SharedMemManager::Port::regenerate_port -> interprocess_mutex::lock)
+    monkeypatch.setenv("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
     # the simulator must time out on the killed UAV, so the lockstep timeout stays finite; 10 s (the
     # live nodes answer in ~10-50 ms a step, well under a second loaded) so that a live node is never
     # taken for a dead one, which the no-timeout assertions below would count; it was 3 s
