@@ -1,7 +1,7 @@
 """What one PPO mini-batch costs the UA actors at the paper's sizes: forward + backward of the
 encoder, the 2-layer LSTM(256) and the FC/head, on synthetic sequences (20 steps each), for one
 shared actor over all the rows and for ten per-agent actors each on its tenth, at mini-batch sizes
-that one and two workers see (docs/training.md, 'Benchmarks': what bounds the throughput).
+that one and two workers see (docs/journal.md, 'Training throughput': what bounds it).
 
     .venv/bin/python bench/bench_actor_update.py [--seqs 400,200,100,50] [--repeats 5]
 

@@ -1,4 +1,4 @@
-"""How low the hierarchy's median J goes with every level on a rule (docs/training.md, 'Does it learn'):
+"""How low the hierarchy's median J goes with every level on a rule (docs/journal.md, 'How low the hierarchy goes on rules alone'):
 
     .venv/bin/python bench/bench_rule_space.py [--suite static] [--seeds 10000-10019]
 

@@ -1,4 +1,4 @@
-"""Diagnostics of a training run (docs/training.md, 'Does it learn'):
+"""Diagnostics of a training run (docs/training.md, 'What is known'):
 
     .venv/bin/python bench/bench_train_diagnose.py RUN_DIR [--steps 300] [--seeds 10000-10019]
 

@@ -37,7 +37,7 @@ class CriticConfig(_S):
 
 
 class ValidationConfig(_S):
-    seeds: tuple[int, int] = (10000, 10019)  # SPEC: validation seeds 10000+ (first and last)
+    seeds: tuple[int, int] = (10000, 10019)  # validation seeds 10000+ (first and last; docs/assumptions.md)
     every_updates: int = 10                  # assumption
     max_steps: int = 0                       # 0: the suite's step limit
     greedy: bool = True                      # argmax, as `hmappo=DIR` runs; false: sampled, seeded (`hmappo_sample`)

@@ -26,6 +26,6 @@ actors: per_agent          # paper §4.1: each agent its own actor
 critics: shared            # paper §4.2: one critic per level
 actor: {hidden: 256, layers: 2, fc: [128, 64], channels: 32, vector_hidden: 64, core: lstm}   # paper §4.1
 critic: {hidden: 512, layers: 2, fc: [256, 128, 64], core: lstm}                              # paper §4.1
-validation: {seeds: [10000, 10019], every_updates: 10, max_steps: 0}   # SPEC: validation seeds
+validation: {seeds: [10000, 10019], every_updates: 10, max_steps: 0}   # validation seeds (docs/assumptions.md)
 checkpoint_every: 10
 torch_threads: 1           # per worker (the update phase; collection uses 1): two workers x 1 = the cores here

@@ -2,7 +2,7 @@
 # (~1 min of training on an idle machine, a few under the load of other jobs; docs/training.md).
 extends: hmappo.yaml
 name: smoke
-suite: scale-small         # 2 bases, 6 UAVs, 5 hotspots, spread off (SPEC §1)
+suite: scale-small         # 2 bases, 6 UAVs, 5 hotspots, spread off (docs/assumptions.md)
 num_envs: 16
 workers: 1                 # one process: the tests and the short run stay one (two give 1.2x here: tiny networks, per-step overhead)
 rollout_steps: 100         # shorter than the paper's 200 to fit the budget

@@ -1,4 +1,4 @@
-# static with mid-size networks: the longer CPU run whose validation curve docs/training.md shows.
+# static with mid-size networks: the longer CPU run whose validation curve docs/journal.md shows.
 extends: small_learn.yaml
 name: static_mid
 suite: static              # the benchmark policy trains on static
