@@ -360,6 +360,22 @@ def test_a_checkpoint_from_before_the_collector_moved_resumes_exactly(tmp_path, 
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
+def test_a_checkpoint_names_its_classes_by_the_old_layout_and_they_are_found():
+    """A checkpoint written before the layers moved under `firefight.` pickles its classes by their
+    modules then (hierarchy.*, training.*, evaluation.*, baselines.*); each maps to where it is now.
+    (A real checkpoint of that layout resumed to the same weights as the old code: docs/journal.md.)"""
+    import importlib
+
+    from firefight.training.train import _module_now
+    old = {"hierarchy.vec_env": "firefight.runtime.vec_env", "hierarchy.config": "firefight.levels.config",
+           "hierarchy.centralised": "firefight.runtime.centralised", "hierarchy.slots": "firefight.levels.slots",
+           "training.policy_folder": "firefight.policies", "training.networks": "firefight.training.networks",
+           "baselines.reference": "firefight.baselines.reference", "sim_node.core": "sim_node.core"}
+    for module, now in old.items():
+        assert _module_now(module) == now
+        importlib.import_module(now)
+
+
 def test_config_errors_name_the_field():
     with pytest.raises(TrainConfigError, match="old_policy"):
         tiny_config(old_policy="sometimes")

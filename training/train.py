@@ -349,14 +349,32 @@ def save_checkpoint(path: Path, update: int, models: dict, collector: Collector,
         tmp.replace(path)
 
 
+# Where the classes a checkpoint pickles used to live: before the layers moved under `firefight.`
+# (hierarchy/ split into levels and runtime; training/ installed as firefight.training) and before
+# `Collector` moved from train.py (pickled as firefight.training.train's, or __main__'s when
+# train.py ran as a script) to training/rollout.py.
+_LEVEL_MODULES = ("agent", "config", "obs_spec", "slots")
+_MOVED = {"training.policy_folder": "firefight.policies"}
+
+
+def _module_now(module: str) -> str:
+    if module in _MOVED:
+        return _MOVED[module]
+    top, _, rest = module.partition(".")
+    if top == "hierarchy":
+        return f"firefight.{'levels' if rest in _LEVEL_MODULES else 'runtime'}.{rest}"
+    if top in ("training", "evaluation", "baselines"):
+        return f"firefight.{module}"
+    return module
+
+
 class _CollectorUnpickler(pickle.Unpickler):
-    """A pickled collector, also one from before `Collector` moved to training/rollout.py: pickled
-    then as training/train.py's (firefight.training.train, or __main__ when train.py ran as a script)."""
+    """A pickled collector, also one written before a module it names moved (above)."""
 
     def find_class(self, module, name):
-        if name == "Collector" and module in ("firefight.training.train", "__main__"):
+        if name == "Collector" and module in ("firefight.training.train", "training.train", "__main__"):
             return Collector
-        return super().find_class(module, name)
+        return super().find_class(_module_now(module), name)
 
 
 def load_collector(data: bytes) -> Collector:
